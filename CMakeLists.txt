@@ -1,0 +1,21 @@
+cmake_minimum_required(VERSION 3.18)
+project(saltation_core LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+find_package(nanobind CONFIG REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+
+nanobind_add_module(_core NB_STATIC
+  src/saltation/_core/bindings.cpp
+  src/saltation/_core/system.cpp
+  src/saltation/_core/neighbors.cpp
+  src/saltation/_core/wind.cpp)
+target_compile_options(_core PRIVATE -O3 -fno-math-errno)
+target_link_libraries(_core PRIVATE OpenMP::OpenMP_CXX)
+install(TARGETS _core LIBRARY DESTINATION saltation)

@@ -1,0 +1,171 @@
+#include "neighbors.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace saltation {
+
+namespace {
+
+inline uint64_t mix64(uint64_t k) {  // splitmix64 finaliser
+    k ^= k >> 30;
+    k *= 0xbf58476d1ce4e5b9ULL;
+    k ^= k >> 27;
+    k *= 0x94d049bb133111ebULL;
+    k ^= k >> 31;
+    return k;
+}
+
+struct Grid {
+    int nx, ny;
+    double cx, cy, cz;  // cell sides (m)
+    uint64_t mask;      // buckets - 1
+
+    int64_t cell_id(int ix, int iy, int64_t iz) const {
+        // iz >= -1 (grains may dip slightly below the floor)
+        return (iz + 1) * (int64_t)nx * ny + (int64_t)iy * nx + ix;
+    }
+    uint32_t bucket(int64_t id) const { return (uint32_t)(mix64((uint64_t)id) & mask); }
+};
+
+}  // namespace
+
+void NeighborList::build(int n, const double* pos, const double* radius, const uint8_t* frozen,
+                         const Box& box, double skin) {
+    const double* x = pos;
+    const double* y = pos + n;
+    const double* z = pos + 2 * n;
+
+    double dmax = 0.0;
+    for (int i = 0; i < n; ++i) dmax = std::max(dmax, 2.0 * radius[i]);
+    const double cut = dmax + skin;
+    Grid g;
+    g.nx = std::max(1, (int)std::floor(box.lx / cut));
+    g.ny = std::max(1, (int)std::floor(box.ly / cut));
+    if (g.nx < 3 || g.ny < 3)
+        throw std::invalid_argument(
+            "box: Lx and Ly must each be at least 3 x (largest grain diameter + skin)");
+    g.cx = box.lx / g.nx;
+    g.cy = box.ly / g.ny;
+    g.cz = cut;
+    uint64_t buckets = 1;
+    while (buckets < 2 * (uint64_t)std::max(n, 1)) buckets <<= 1;
+    g.mask = buckets - 1;
+
+    // Hash every grain into its cell (counting sort by bucket; stable in i).
+    cell_of_.resize(n);
+    bucket_start_.assign(buckets + 1, 0);
+    bucket_items_.resize(n);
+    for (int i = 0; i < n; ++i) {
+        int ix = std::min(g.nx - 1, std::max(0, (int)std::floor(x[i] / g.cx)));
+        int iy = std::min(g.ny - 1, std::max(0, (int)std::floor(y[i] / g.cy)));
+        int64_t iz = std::max<int64_t>(-1, (int64_t)std::floor(z[i] / g.cz));
+        cell_of_[i] = g.cell_id(ix, iy, iz);
+        bucket_start_[g.bucket(cell_of_[i]) + 1]++;
+    }
+    for (uint64_t b = 0; b < buckets; ++b) bucket_start_[b + 1] += bucket_start_[b];
+    {
+        std::vector<int32_t> fill(bucket_start_.begin(), bucket_start_.end() - 1);
+        for (int i = 0; i < n; ++i) bucket_items_[fill[g.bucket(cell_of_[i])]++] = i;
+    }
+
+    // Visit the 27 cells around grain i; call f(j) for each candidate j != i
+    // within the list cutoff.
+    const int64_t plane = (int64_t)g.nx * g.ny;
+    auto for_each_neighbor = [&](int i, auto&& f) {
+        const int64_t id = cell_of_[i];
+        const int64_t iz = id / plane - 1;
+        const int iy = (int)((id % plane) / g.nx);
+        const int ix = (int)(id % g.nx);
+        for (int dz = -1; dz <= 1; ++dz) {
+            const int64_t jz = iz + dz;
+            if (jz < -1) continue;
+            for (int dy = -1; dy <= 1; ++dy) {
+                const int jy = (iy + dy + g.ny) % g.ny;
+                for (int dx = -1; dx <= 1; ++dx) {
+                    const int jx = (ix + dx + g.nx) % g.nx;
+                    const int64_t target = g.cell_id(jx, jy, jz);
+                    const uint32_t b = g.bucket(target);
+                    for (int32_t k = bucket_start_[b]; k < bucket_start_[b + 1]; ++k) {
+                        const int j = bucket_items_[k];
+                        if (j == i || cell_of_[j] != target) continue;
+                        const double ddx = min_image(x[i] - x[j], box.lx);
+                        const double ddy = min_image(y[i] - y[j], box.ly);
+                        const double ddz = z[i] - z[j];
+                        const double rc = radius[i] + radius[j] + skin;
+                        if (ddx * ddx + ddy * ddy + ddz * ddz < rc * rc) f(j);
+                    }
+                }
+            }
+        }
+    };
+
+    // Keep the previous list to carry the tangential history over.
+    old_start_.swap(start);
+    old_index_.swap(index);
+    old_history_.swap(history);
+    // Grains are only ever appended, so indices below old_n keep their identity.
+    const int old_n = old_start_.empty() ? 0 : std::min<int>(n, (int)old_start_.size() - 1);
+
+    // Pass 1: count; pass 2: fill (CSR).
+    start.assign(n + 1, 0);
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        int64_t c = 0;
+        for_each_neighbor(i, [&](int) { ++c; });
+        start[i + 1] = c;
+    }
+    for (int i = 0; i < n; ++i) start[i + 1] += start[i];
+    index.resize(start[n]);
+    history.assign(3 * start[n], 0.0);
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        int64_t k = start[i];
+        for_each_neighbor(i, [&](int j) {
+            index[k] = j;
+            if (i < old_n) {
+                for (int64_t o = old_start_[i]; o < old_start_[i + 1]; ++o) {
+                    if (old_index_[o] == j) {
+                        history[3 * k] = old_history_[3 * o];
+                        history[3 * k + 1] = old_history_[3 * o + 1];
+                        history[3 * k + 2] = old_history_[3 * o + 2];
+                        break;
+                    }
+                }
+            }
+            ++k;
+        });
+    }
+
+    ref_pos.assign(pos, pos + 3 * (size_t)n);
+    ++builds;
+}
+
+double NeighborList::max_displacement2(int n, const double* pos, const uint8_t* frozen,
+                                       const Box& box) const {
+    if ((int64_t)ref_pos.size() != 3 * (int64_t)n) return INFINITY;
+    double m = 0.0;
+#pragma omp parallel for schedule(static) reduction(max : m)
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        const double dx = min_image(pos[i] - ref_pos[i], box.lx);
+        const double dy = min_image(pos[n + i] - ref_pos[n + i], box.ly);
+        const double dz = pos[2 * n + i] - ref_pos[2 * n + i];
+        m = std::max(m, dx * dx + dy * dy + dz * dz);
+    }
+    return m;
+}
+
+size_t NeighborList::memory_bytes() const {
+    return start.capacity() * sizeof(int64_t) + index.capacity() * sizeof(int32_t) +
+           history.capacity() * sizeof(double) + pair_coef.capacity() * sizeof(double) + ref_pos.capacity() * sizeof(double) +
+           cell_of_.capacity() * sizeof(int64_t) +
+           (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +
+           old_start_.capacity() * sizeof(int64_t) + old_index_.capacity() * sizeof(int32_t) +
+           old_history_.capacity() * sizeof(double);
+}
+
+}  // namespace saltation

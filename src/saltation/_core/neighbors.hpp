@@ -1,0 +1,64 @@
+// Neighbour search: a hashed cell grid feeding a Verlet list with a skin.
+//
+// Cells are cubes of side >= (largest diameter + skin), addressed by integer
+// coordinates and stored in a hash table with ~2N buckets, so memory and time
+// scale with the number of grains, not with the box volume (a 1000 d tall box
+// with grains in the bottom 2 % costs the same as a short one).
+//
+// The list is "full" (every mobile grain lists all its neighbours, mobile and
+// frozen): forces on i are computed by the thread that owns i, with no atomics
+// and a summation order independent of the thread count. Frozen grains hold no
+// list, so frozen-frozen pairs never appear (SI §S1.2).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace saltation {
+
+struct Box {
+    double lx, ly, lz;  // m; periodic in x and y
+};
+
+// Minimum-image separation along a periodic axis (antisymmetric in the sign of d).
+inline double min_image(double d, double length) {
+    const double half = 0.5 * length;
+    if (d > half) return d - length;
+    if (d < -half) return d + length;
+    return d;
+}
+
+class NeighborList {
+public:
+    // CSR list: neighbours of grain i are index[start[i] .. start[i+1]).
+    std::vector<int64_t> start;
+    std::vector<int32_t> index;
+    // Tangential history per list entry (3 doubles), carried across rebuilds.
+    std::vector<double> history;
+    // Per-entry pair coefficient filled by the owner after each build (System:
+    // the normal damping c_n in restitution mode, m_eff in LAMMPS mode).
+    std::vector<double> pair_coef;
+    // Positions at the last build (SoA, 3N), for the skin criterion.
+    std::vector<double> ref_pos;
+    int64_t builds = 0;
+
+    // Build from SoA positions pos (x block, y block, z block of n each).
+    void build(int n, const double* pos, const double* radius, const uint8_t* frozen,
+               const Box& box, double skin);
+
+    // Largest squared displacement of a mobile grain since the last build.
+    double max_displacement2(int n, const double* pos, const uint8_t* frozen,
+                             const Box& box) const;
+
+    size_t memory_bytes() const;
+
+private:
+    // Scratch reused between builds (hash table).
+    std::vector<int64_t> cell_of_;
+    std::vector<int32_t> bucket_start_, bucket_items_;
+    std::vector<int64_t> old_start_;
+    std::vector<int32_t> old_index_;
+    std::vector<double> old_history_;
+};
+
+}  // namespace saltation

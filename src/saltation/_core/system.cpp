@@ -1,0 +1,586 @@
+#include "system.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace saltation {
+
+namespace {
+inline int thread_id() {
+#ifdef _OPENMP
+    return omp_get_thread_num();
+#else
+    return 0;
+#endif
+}
+void require(bool ok, const std::string& msg) {
+    if (!ok) throw std::invalid_argument(msg);
+}
+}  // namespace
+
+System::System(const SystemParams& p, const std::vector<double>& pos_rows,
+               const std::vector<double>& rad, const std::vector<double>& density,
+               const std::vector<uint8_t>& frz)
+    : params(p) {
+    n = (int)rad.size();
+    require(pos_rows.size() == 3 * rad.size(), "positions must have shape (N, 3)");
+    require(density.size() == rad.size(), "density must have one value per grain");
+    require(frz.size() == rad.size(), "frozen must have one value per grain");
+    pos.resize(3 * (size_t)n);
+    for (int i = 0; i < n; ++i)
+        for (int a = 0; a < 3; ++a) pos[(size_t)a * n + i] = pos_rows[3 * (size_t)i + a];
+    radius = rad;
+    frozen = frz;
+    mass.resize(n);
+    for (int i = 0; i < n; ++i) {
+        require(radius[i] > 0.0 && std::isfinite(radius[i]), "radius must be > 0 and finite");
+        require(density[i] > 0.0 && std::isfinite(density[i]), "density must be > 0 and finite");
+        mass[i] = density[i] * 4.0 / 3.0 * M_PI * radius[i] * radius[i] * radius[i];
+    }
+    validate();
+    vel.assign(3 * (size_t)n, 0.0);
+    omega.assign(3 * (size_t)n, 0.0);
+    force.assign(3 * (size_t)n, 0.0);
+    torque.assign(3 * (size_t)n, 0.0);
+    resize_per_grain();
+    wind.configure(params.wind, params.lx, params.ly, params.lz);
+    acc.resize(std::max(1, (int)std::ceil(params.lz / params.measure.profile_dz)));
+    ensure_neighbors();
+    compute_forces();
+}
+
+void System::validate() const {
+    const auto& c = params.contact;
+    require(params.lx > 0 && params.ly > 0 && params.lz > 0, "box lengths must be > 0");
+    require(c.kn > 0, "contact.kn must be > 0");
+    require(c.kt >= 0, "contact.kt must be >= 0");
+    require(c.mu >= 0, "contact.mu must be >= 0");
+    if (c.use_restitution)
+        require(c.restitution > 0 && c.restitution <= 1, "contact.restitution must be in (0, 1]");
+    else
+        require(c.gamma_n >= 0 && c.gamma_t >= 0, "contact.gamma_n and gamma_t must be >= 0");
+    require(params.dt > 0, "dt must be > 0");
+    require(params.skin > 0, "skin must be > 0");
+    require(params.measure.sample_period >= 1 && params.measure.profile_period >= 1,
+            "measure periods must be >= 1");
+    require(params.measure.profile_dz > 0, "measure.profile_dz must be > 0");
+}
+
+void System::resize_per_grain() {
+    inv_mass.resize(n);
+    inv_inertia.resize(n);
+    drag_a_.resize(n);
+    drag_k_.resize(n);
+    for (int i = 0; i < n; ++i) {
+        // I = m d^2 / 10 (solid sphere, DESIGN §2.1)
+        const double d = 2.0 * radius[i];
+        inv_mass[i] = frozen[i] ? 0.0 : 1.0 / mass[i];
+        inv_inertia[i] = frozen[i] ? 0.0 : 10.0 / (mass[i] * d * d);
+        const DragCoefficients dc = drag_coefficients(d, params.wind.rho_f, params.wind.mu_f);
+        drag_a_[i] = dc.a;
+        drag_k_[i] = dc.k;
+    }
+    contacts.resize(n, 0);
+    floor_history.resize(3 * (size_t)n, 0.0);
+    airborne.resize(n, 0);
+    liftoff.resize(6 * (size_t)n, 0.0);
+    image_x.resize(n, 0);
+    const double lnz = std::log(params.contact.restitution);
+    damping_factor_ = params.contact.use_restitution
+                          ? 2.0 * (-lnz / std::sqrt(M_PI * M_PI + lnz * lnz)) *
+                                std::sqrt(params.contact.kn)
+                          : 0.0;
+}
+
+Damping System::damping_for(double meff) const {
+    if (params.contact.use_restitution) {
+        // gamma_n = 2 zeta sqrt(kn / meff), c = gamma_n meff; gamma_t = gamma_n (DESIGN §2.2)
+        const double cn = damping_factor_ * std::sqrt(meff);
+        return {cn, cn};
+    }
+    return {params.contact.gamma_n * meff, params.contact.gamma_t * meff};
+}
+
+double System::contact_time_lightest_pair() const {
+    double mmin = INFINITY;
+    for (int i = 0; i < n; ++i)
+        if (!frozen[i]) mmin = std::min(mmin, mass[i]);
+    if (!std::isfinite(mmin)) return INFINITY;
+    const double meff = 0.5 * mmin;
+    const double gn = damping_for(meff).cn / meff;  // gamma_n (1/s)
+    const double w2 = params.contact.kn / meff - 0.25 * gn * gn;
+    return w2 > 0 ? M_PI / std::sqrt(w2) : INFINITY;
+}
+
+void System::ensure_neighbors() {
+    const double s = 0.5 * params.skin;
+    const Box box{params.lx, params.ly, params.lz};
+    if (neighbors.max_displacement2(n, pos.data(), frozen.data(), box) > s * s) {
+        neighbors.build(n, pos.data(), radius.data(), frozen.data(), box, params.skin);
+        fill_pair_coefficients();
+    }
+}
+
+void System::fill_pair_coefficients() {
+    // m_eff = m_i m_j / (m_i + m_j), m_i against frozen grains (SI §S1.2); in
+    // restitution mode store c_n = 2 zeta sqrt(kn m_eff), else m_eff itself.
+    const bool rest = params.contact.use_restitution;
+    neighbors.pair_coef.resize(neighbors.index.size());
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+        for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k) {
+            const int j = neighbors.index[k];
+            const double meff = frozen[j] ? mass[i] : mass[i] * mass[j] / (mass[i] + mass[j]);
+            neighbors.pair_coef[k] = rest ? damping_factor_ * std::sqrt(meff) : meff;
+        }
+    }
+}
+
+void System::kick(double h) {
+    double* vx = vel.data();
+    double* wx = omega.data();
+    const double* fx = force.data();
+    const double* tx = torque.data();
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+        const double a = h * inv_mass[i], b = h * inv_inertia[i];
+        for (int c = 0; c < 3; ++c) {
+            const size_t k = (size_t)c * n + i;
+            vx[k] += a * fx[k];
+            wx[k] += b * tx[k];
+        }
+    }
+}
+
+void System::drift() {
+    const double dt = params.dt;
+    double* x = pos.data();
+    double* y = x + n;
+    double* z = y + n;
+    double* vz = vel.data() + 2 * (size_t)n;
+    const double lx = params.lx, ly = params.ly, lz = params.lz;
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        x[i] += dt * vel[i];
+        y[i] += dt * vel[n + i];
+        z[i] += dt * vz[i];
+        // periodic x and y
+        if (x[i] >= lx) {
+            x[i] -= lx;
+            ++image_x[i];
+        } else if (x[i] < 0.0) {
+            x[i] += lx;
+            --image_x[i];
+        }
+        if (y[i] >= ly) y[i] -= ly;
+        else if (y[i] < 0.0) y[i] += ly;
+        // specular top wall (DESIGN §2.3)
+        if (params.top_wall && z[i] + radius[i] > lz && vz[i] > 0.0) {
+            z[i] = 2.0 * (lz - radius[i]) - z[i];
+            vz[i] = -vz[i];
+        }
+    }
+}
+
+template <bool Restitution>
+void System::compute_contact_forces() {
+    const double* x = pos.data();
+    const double* y = x + n;
+    const double* z = y + n;
+    const double* vx = vel.data();
+    const double* vy = vx + n;
+    const double* vz = vy + n;
+    const double* wx = omega.data();
+    const double* wy = wx + n;
+    const double* wz = wy + n;
+    double* fx = force.data();
+    double* fy = fx + n;
+    double* fz = fy + n;
+    double* tx = torque.data();
+    double* ty = tx + n;
+    double* tz = ty + n;
+    const auto& cp = params.contact;
+    const double kn = cp.kn, kt = cp.kt, mu = cp.mu, dt = params.dt;
+    const double lx = params.lx, ly = params.ly;
+    const double g = params.gravity, visc = params.viscous_damping;
+    const bool floor = params.floor;
+    const double dfac = damping_factor_;
+    // Damping of a contact from its pair coefficient (see fill_pair_coefficients).
+    auto damping_of = [&](double coef) -> Damping {
+        if (Restitution) return {coef, coef};
+        return {cp.gamma_n * coef, cp.gamma_t * coef};
+    };
+    const double* pair_coef = neighbors.pair_coef.data();
+
+    const bool wind_on = params.wind.enabled;
+    const int hist_cells = wind.cells();
+    const int fb = params.wind.feedback_period;
+    const bool bin_drag = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
+    double drag_sum = 0.0, ground_sum = 0.0;
+
+#pragma omp parallel reduction(+ : drag_sum, ground_sum)
+    {
+        double* hist = nullptr;
+        if (bin_drag) {
+            hist = wind.drag_hist.data() + (size_t)thread_id() * hist_cells;
+            std::fill(hist, hist + hist_cells, 0.0);
+        }
+#pragma omp for schedule(static)
+        for (int i = 0; i < n; ++i) {
+            if (frozen[i]) {
+                fx[i] = fy[i] = fz[i] = 0.0;
+                tx[i] = ty[i] = tz[i] = 0.0;
+                contacts[i] = 0;
+                continue;
+            }
+            const double mi = mass[i], ri = radius[i];
+            double f0 = -visc * mi * vx[i], f1 = -visc * mi * vy[i], f2 = -mi * g - visc * mi * vz[i];
+            // Global viscous damping (bed preparation only) on translation and rotation.
+            const double vi = visc / inv_inertia[i];
+            double t0 = -vi * wx[i], t1 = -vi * wy[i], t2 = -vi * wz[i];
+            int nc = 0;
+
+            if (wind_on) {
+                // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
+                const double rx = vx[i] - wind.velocity(z[i]);
+                const double v2 = rx * rx + vy[i] * vy[i] + vz[i] * vz[i];
+                const double fac = drag_factor({drag_a_[i], drag_k_[i]}, v2);
+                const double dx = -fac * rx;
+                f0 += dx;
+                f1 -= fac * vy[i];
+                f2 -= fac * vz[i];
+                drag_sum += dx;
+                if (hist) {
+                    const int c = wind.cell_of(z[i]);
+                    if (c >= 0) hist[c] += dx;
+                }
+            }
+
+            if (floor) {
+                const double overlap = ri - z[i];
+                double* xi = &floor_history[3 * (size_t)i];
+                if (overlap > 0.0) {
+                    const Vec3 nrm{0.0, 0.0, 1.0};
+                    const Vec3 vr{vx[i], vy[i], vz[i]};
+                    const Vec3 wr{ri * wx[i], ri * wy[i], ri * wz[i]};
+                    // mobile-floor: m_eff = m_i (SI §S1.2)
+                    const ContactForce cf =
+                        contact_force(nrm, overlap, vr, wr, ri, kn, kt, mu,
+                                      damping_of(Restitution ? dfac * std::sqrt(mi) : mi), dt, xi);
+                    f0 += cf.force.x;
+                    f1 += cf.force.y;
+                    f2 += cf.force.z;
+                    t0 += cf.torque.x;
+                    t1 += cf.torque.y;
+                    t2 += cf.torque.z;
+                    ground_sum += cf.force.x;
+                    ++nc;
+                } else {
+                    xi[0] = xi[1] = xi[2] = 0.0;
+                }
+            }
+
+            for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k) {
+                const int j = neighbors.index[k];
+                double* xi = &neighbors.history[3 * k];
+                const double dx = min_image(x[i] - x[j], lx);
+                const double dy = min_image(y[i] - y[j], ly);
+                const double dz = z[i] - z[j];
+                const double r2 = dx * dx + dy * dy + dz * dz;
+                const double rsum = ri + radius[j];
+                if (r2 >= rsum * rsum) {
+                    xi[0] = xi[1] = xi[2] = 0.0;
+                    continue;
+                }
+                const double r = std::sqrt(r2);
+                const double rinv = 1.0 / r;
+                const Vec3 nrm{dx * rinv, dy * rinv, dz * rinv};
+                const Vec3 vr{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
+                const double rj = radius[j];
+                const Vec3 wr{ri * wx[i] + rj * wx[j], ri * wy[i] + rj * wy[j],
+                              ri * wz[i] + rj * wz[j]};
+                const ContactForce cf = contact_force(nrm, rsum - r, vr, wr, ri, kn, kt, mu,
+                                                      damping_of(pair_coef[k]), dt, xi);
+                f0 += cf.force.x;
+                f1 += cf.force.y;
+                f2 += cf.force.z;
+                t0 += cf.torque.x;
+                t1 += cf.torque.y;
+                t2 += cf.torque.z;
+                if (frozen[j]) ground_sum += cf.force.x;
+                ++nc;
+            }
+            fx[i] = f0;
+            fy[i] = f1;
+            fz[i] = f2;
+            tx[i] = t0;
+            ty[i] = t1;
+            tz[i] = t2;
+            contacts[i] = nc;
+        }
+    }
+    last_drag_x = drag_sum;
+    last_ground_x = ground_sum;
+    if (bin_drag) {
+        wind.reduce_drag_histogram();
+        wind.integrate_profile();
+    }
+}
+
+void System::compute_forces() {
+    if (params.contact.use_restitution)
+        compute_contact_forces<true>();
+    else
+        compute_contact_forces<false>();
+}
+
+void System::advance(int64_t n_steps) {
+    const double h = 0.5 * params.dt;
+    const auto& mp = params.measure;
+    for (int64_t s = 0; s < n_steps; ++s) {
+        kick(h);
+        drift();
+        ensure_neighbors();
+        compute_forces();
+        kick(h);
+        ++steps;
+        time = steps * params.dt;
+        if (params.wind.enabled && steps % params.wind.bed_height_period == 0) update_bed_height();
+        track_hops();
+        if (steps % mp.sample_period == 0) sample_scalars();
+        if (steps % mp.profile_period == 0) sample_profiles();
+    }
+}
+
+void System::track_hops() {
+    // A hop starts when a grain loses its last contact and ends when it makes
+    // a new one (SI §S4). The impact velocity is the last free-flight velocity.
+    const double* x = pos.data();
+    const double* vx = vel.data();
+    const double* vz = vx + 2 * (size_t)n;
+    const double g = params.gravity;
+    const double thr = params.measure.hop_min_vz2_over_gd;
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        double* lo = &liftoff[6 * (size_t)i];  // t, u_up, v_up, x_unwrapped, u_last, v_last
+        const bool free = contacts[i] == 0;
+        if (airborne[i]) {
+            if (free) {
+                lo[4] = vx[i];
+                lo[5] = vz[i];
+                continue;
+            }
+            airborne[i] = 0;
+            const double d = 2.0 * radius[i];
+            if (lo[2] > 0.0 && lo[2] * lo[2] >= thr * g * d) {
+                const double xu = x[i] + image_x[i] * params.lx;
+                const double ev[7] = {lo[0], lo[1], lo[2], lo[4], lo[5], xu - lo[3], d};
+#pragma omp critical(hops)
+                acc.hops.insert(acc.hops.end(), ev, ev + 7);
+            }
+        } else if (free) {
+            airborne[i] = 1;
+            lo[0] = time;
+            lo[1] = lo[4] = vx[i];
+            lo[2] = lo[5] = vz[i];
+            lo[3] = x[i] + image_x[i] * params.lx;
+        }
+    }
+}
+
+void System::sample_scalars() {
+    const double* vx = vel.data();
+    const double* z = pos.data() + 2 * (size_t)n;
+    const double h0 = wind.h0;
+    double mom = 0.0, am = 0.0, ac = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : mom, am, ac)
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        mom += mass[i] * vx[i];
+        if (contacts[i] == 0 && z[i] > h0) {
+            am += mass[i];
+            ac += 1.0;
+        }
+    }
+    const double area = params.lx * params.ly;
+    const double q = mom / area;  // SI Eq. 8
+    acc.samples += 1;
+    acc.flux += q;
+    acc.flux2 += q * q;
+    acc.airborne_mass += am / area;
+    acc.airborne_count += ac;
+    acc.drag_x += last_drag_x;
+    acc.ground_x += last_ground_x;
+    if (params.wind.enabled) {
+        const double ut = wind.u_tau_cell[0];
+        acc.fluid_stress_bed += params.wind.rho_f * ut * ut;
+        acc.tau_p_bed += wind.tau_p_node[0];
+    }
+}
+
+void System::sample_profiles() {
+    const double* vx = vel.data();
+    const double* z = pos.data() + 2 * (size_t)n;
+    const double dzb = params.measure.profile_dz;
+    const int bins = (int)acc.mass.size();
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        const int b = (int)std::floor(z[i] / dzb);
+        if (b < 0 || b >= bins) continue;
+        acc.solid_volume[b] += 4.0 / 3.0 * M_PI * radius[i] * radius[i] * radius[i];
+        acc.mass[b] += mass[i];
+        acc.momentum_x[b] += mass[i] * vx[i];
+    }
+    if (params.wind.enabled) {
+        for (int b = 0; b < bins; ++b) {
+            const double zc = (b + 0.5) * dzb;
+            acc.wind_u[b] += wind.velocity(zc);
+            const int c = wind.cell_of(zc);
+            if (c >= 0) {
+                const double w = (zc - wind.h0) / wind.p.dz - c;
+                acc.tau_p[b] += (1.0 - w) * wind.tau_p_node[c] + w * wind.tau_p_node[c + 1];
+            } else {
+                acc.tau_p[b] += wind.tau_p_node[0];
+            }
+        }
+    }
+    acc.profile_samples += 1;
+}
+
+void System::update_bed_height() {
+    // h0: top of the granular surface, where the solid fraction of slow grains
+    // (|v| < slow_fraction u*, frozen grains included) falls below
+    // bed_solid_fraction; linear interpolation between bin centres.
+    const auto& wp = params.wind;
+    const double bin = wp.h0_bin;
+    const double vslow = wp.slow_fraction * wp.ustar;
+    double zmax = 0.0;
+    for (int i = 0; i < n; ++i) zmax = std::max(zmax, pos[2 * (size_t)n + i]);
+    const int bins = std::max(1, (int)std::ceil(zmax / bin) + 1);
+    std::vector<double> vol(bins, 0.0);
+    for (int i = 0; i < n; ++i) {
+        const double zi = pos[2 * (size_t)n + i];
+        if (zi < 0.0) continue;
+        bool slow = frozen[i];
+        if (!slow) {
+            const double v2 = vel[i] * vel[i] + vel[n + i] * vel[n + i] +
+                              vel[2 * (size_t)n + i] * vel[2 * (size_t)n + i];
+            slow = vslow > 0.0 ? v2 < vslow * vslow : true;
+        }
+        if (!slow) continue;
+        vol[(int)(zi / bin)] += 4.0 / 3.0 * M_PI * radius[i] * radius[i] * radius[i];
+    }
+    const double cell_volume = params.lx * params.ly * bin;
+    double h = wind.ground_height;
+    for (int b = bins - 1; b >= 0; --b) {
+        const double f = vol[b] / cell_volume;
+        if (f >= wp.bed_solid_fraction) {
+            const double fu = b + 1 < bins ? vol[b + 1] / cell_volume : 0.0;
+            h = (b + 0.5) * bin + (f - wp.bed_solid_fraction) / (f - fu) * bin;
+            break;
+        }
+    }
+    wind.h0 = std::max(h, wind.ground_height);
+    if (params.wind.enabled && !params.wind.feedback) wind.reset_profile();
+}
+
+void System::add_grains(const std::vector<double>& pos_rows, const std::vector<double>& vel_rows,
+                        const std::vector<double>& rad, double density) {
+    const int m = (int)rad.size();
+    require(pos_rows.size() == 3 * (size_t)m && vel_rows.size() == 3 * (size_t)m,
+            "positions and velocities must have shape (M, 3)");
+    require(density > 0, "density must be > 0");
+    const int n_old = n;
+    const int n_new = n + m;
+    auto grow = [&](std::vector<double>& a, const double* rows) {
+        std::vector<double> b(3 * (size_t)n_new, 0.0);
+        for (int c = 0; c < 3; ++c) {
+            std::copy(a.begin() + (size_t)c * n_old, a.begin() + (size_t)(c + 1) * n_old,
+                      b.begin() + (size_t)c * n_new);
+            if (rows)
+                for (int i = 0; i < m; ++i) b[(size_t)c * n_new + n_old + i] = rows[3 * i + c];
+        }
+        a.swap(b);
+    };
+    grow(pos, pos_rows.data());
+    grow(vel, vel_rows.data());
+    grow(omega, nullptr);
+    grow(force, nullptr);
+    grow(torque, nullptr);
+    for (int i = 0; i < m; ++i) {
+        require(rad[i] > 0 && std::isfinite(rad[i]), "radius must be > 0 and finite");
+        radius.push_back(rad[i]);
+        mass.push_back(density * 4.0 / 3.0 * M_PI * rad[i] * rad[i] * rad[i]);
+        frozen.push_back(0);
+    }
+    n = n_new;
+    resize_per_grain();
+    // New grains start in free air: their force is gravity alone until the next step.
+    for (int i = n_old; i < n; ++i) force[2 * (size_t)n + i] = -mass[i] * params.gravity;
+    neighbors.ref_pos.clear();  // force a rebuild (history of old grains is carried)
+    ensure_neighbors();
+}
+
+double System::kinetic_energy() const {
+    double e = 0.0;
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        double v2 = 0.0, w2 = 0.0;
+        for (int c = 0; c < 3; ++c) {
+            v2 += vel[(size_t)c * n + i] * vel[(size_t)c * n + i];
+            w2 += omega[(size_t)c * n + i] * omega[(size_t)c * n + i];
+        }
+        e += 0.5 * mass[i] * v2 + 0.5 * w2 / inv_inertia[i];
+    }
+    return e;
+}
+
+double System::potential_energy() const {
+    // Springs: 1/2 kn overlap^2 + 1/2 kt |xi|^2. Pairs are listed twice (full
+    // list), so pair terms carry a factor 1/2.
+    const double kn = params.contact.kn, kt = params.contact.kt;
+    const double* x = pos.data();
+    const double* y = x + n;
+    const double* z = y + n;
+    double e = 0.0;
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        if (params.floor && radius[i] > z[i]) {
+            const double o = radius[i] - z[i];
+            const double* xi = &floor_history[3 * (size_t)i];
+            e += 0.5 * kn * o * o + 0.5 * kt * (xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
+        }
+        for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k) {
+            const int j = neighbors.index[k];
+            const double dx = min_image(x[i] - x[j], params.lx);
+            const double dy = min_image(y[i] - y[j], params.ly);
+            const double dz = z[i] - z[j];
+            const double o = radius[i] + radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
+            if (o <= 0) continue;
+            const double* xi = &neighbors.history[3 * k];
+            const double w = frozen[j] ? 1.0 : 0.5;
+            e += w * (0.5 * kn * o * o + 0.5 * kt * (xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]));
+        }
+    }
+    return e;
+}
+
+size_t System::memory_bytes() const {
+    size_t b = 0;
+    for (const auto* v : {&pos, &vel, &omega, &force, &torque, &radius, &mass, &inv_mass,
+                          &inv_inertia, &floor_history, &liftoff, &drag_a_, &drag_k_})
+        b += v->capacity() * sizeof(double);
+    b += frozen.capacity() + airborne.capacity();
+    b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);
+    return b + neighbors.memory_bytes();
+}
+
+}  // namespace saltation

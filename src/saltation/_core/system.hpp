@@ -1,0 +1,102 @@
+// The granular system: particle arrays (structure of arrays), walls, contact
+// parameters and the time-step loop. DESIGN §2.1-2.3, §3.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "contact.hpp"
+#include "neighbors.hpp"
+#include "measure.hpp"
+#include "wind.hpp"
+
+namespace saltation {
+
+struct ContactParams {
+    double kn = 157.0;  // N/m (Table S1)
+    double kt = 52.0;   // N/m (Table S1)
+    double mu = 0.3;    // Coulomb coefficient (Table S1)
+    // Damping mode: restitution (per-pair gamma from m_eff, DESIGN §2.2) or
+    // LAMMPS convention (gamma_n, gamma_t in 1/s, force = -gamma m_eff v).
+    bool use_restitution = true;
+    double restitution = 0.9;
+    double gamma_n = 0.0;  // 1/s, LAMMPS mode only
+    double gamma_t = 0.0;  // 1/s, LAMMPS mode only
+};
+
+struct SystemParams {
+    double lx = 0.04, ly = 0.0016, lz = 0.2;  // m
+    bool floor = true;                       // frictional floor at z = 0
+    bool top_wall = true;                    // specular wall at z = lz
+    ContactParams contact;
+    double gravity = 9.81;           // m/s^2, along -z
+    double dt = 5e-7;                // s
+    double skin = 4e-5;              // m, Verlet skin
+    double viscous_damping = 0.0;    // 1/s, global -c m v (bed preparation only)
+    WindParams wind;
+    MeasureParams measure;
+};
+
+class System {
+public:
+    System(const SystemParams& p, const std::vector<double>& pos /*N x 3 row-major*/,
+           const std::vector<double>& radius, const std::vector<double>& density,
+           const std::vector<uint8_t>& frozen);
+
+    void advance(int64_t n_steps);
+    void add_grains(const std::vector<double>& pos, const std::vector<double>& vel,
+                    const std::vector<double>& radius, double density);
+
+    // Energies (J) of mobile grains.
+    double kinetic_energy() const;      // translational + rotational
+    double potential_energy() const;    // contact springs (normal + tangential), not gravity
+
+    // Contact time of the lightest mobile pair t_c (s) with its damping (DESIGN §2.2).
+    double contact_time_lightest_pair() const;
+    // Damping coefficients of a pair with effective mass meff (kg).
+    Damping damping_for(double meff) const;
+
+    int n = 0;
+    SystemParams params;
+    // SoA state: each of pos, vel, omega, force, torque holds x, y, z blocks of n.
+    std::vector<double> pos, vel, omega, force, torque;
+    std::vector<double> radius, mass, inv_mass, inv_inertia;
+    std::vector<uint8_t> frozen;
+    std::vector<int32_t> contacts;      // contacts of each grain at the last force evaluation
+    std::vector<double> floor_history;  // tangential history with the floor (3 per grain)
+    NeighborList neighbors;
+    Wind wind;
+    Accumulators acc;
+    // Hop tracking (SI §S4): free-flight flag, lift-off state, periodic image count in x.
+    std::vector<uint8_t> airborne;
+    std::vector<double> liftoff;  // 6 per grain: time, v_x, v_z, unwrapped x, last free v_x, v_z
+    std::vector<int32_t> image_x;
+    // Last force evaluation: total drag x and ground x-force on mobile grains (N).
+    double last_drag_x = 0.0, last_ground_x = 0.0;
+
+    // Per-pair damping data of the current neighbour list (after a build or a state load).
+    void fill_pair_coefficients();
+    // Bed height h0 (DESIGN §2.4): evaluated now, stored in wind.h0.
+    void update_bed_height();
+    double time = 0.0;
+    int64_t steps = 0;
+
+    size_t memory_bytes() const;
+
+private:
+    void validate() const;
+    void compute_forces();
+    template <bool Restitution>
+    void compute_contact_forces();
+    void kick(double half_dt);
+    void drift();
+    void ensure_neighbors();
+    void sample_scalars();
+    void sample_profiles();
+    void track_hops();
+    void resize_per_grain();
+    std::vector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
+    double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
+};
+
+}  // namespace saltation

@@ -1,0 +1,88 @@
+// The wind: Cheng drag (Eq. 1), log profile (Eq. 2) and the grain-borne shear
+// stress feedback (Eqs 3-4), on a vertical grid anchored at the bed height h0.
+// DESIGN §2.4.
+#pragma once
+#include <cmath>
+#include <vector>
+
+namespace saltation {
+
+struct WindParams {
+    bool enabled = false;
+    bool feedback = true;        // false: the profile is held at Eq. 2
+    double ustar = 0.0;          // m/s
+    double rho_f = 1.225;        // kg/m^3
+    double mu_f = 1.8702e-5;     // kg/(m s)
+    double kappa = 0.4;
+    double z0 = 2e-4 / 30.0;     // m, d_m / 30
+    double dz = 1e-4;            // m, vertical grid spacing of the profile
+    int feedback_period = 1;     // steps between profile updates
+    int bed_height_period = 1000;  // steps between h0 evaluations
+    double slow_fraction = 0.1;    // h0: grains slower than this x u* (Carneiro et al. 2011)
+    double bed_solid_fraction = 0.3;  // h0: slow-grain solid fraction that marks the surface
+    double h0_bin = 1e-4;            // m, bin height for the h0 evaluation
+};
+
+// Drag coefficients of one grain of diameter d: F = -k (a + |v_r|^(2/3))^(3/2) v_r
+// is Eq. 1 with Cheng's C_d = [(32/Re)^(2/3) + 1]^(3/2) rewritten so that it
+// stays finite as |v_r| -> 0:  C_d |v_r| = (a + |v_r|^(2/3))^(3/2),
+// a = (32 mu_f / (rho_f d))^(2/3), k = pi d^2 rho_f / 8.
+struct DragCoefficients {
+    double a, k;
+};
+inline DragCoefficients drag_coefficients(double d, double rho_f, double mu_f) {
+    const double s = 32.0 * mu_f / (rho_f * d);
+    return {std::cbrt(s * s), M_PI * d * d * rho_f / 8.0};
+}
+// Magnitude factor k C_d |v_r| (kg/s); the force is minus this times v_r.
+inline double drag_factor(const DragCoefficients& c, double vr2) {
+    const double s = c.a + std::cbrt(vr2);
+    return c.k * s * std::sqrt(s);
+}
+
+class Wind {
+public:
+    WindParams p;
+    double h0 = 0.0;           // bed height (m)
+    double area = 1.0;         // Lx Ly (m^2)
+    double ground_height = 0.0;  // lowest admissible h0: rigid surface height (m)
+    // Grid: node k at z_k = h0 + k dz, k = 0..K; u at nodes; u_tau per cell.
+    std::vector<double> u_node, u_tau_cell, tau_p_node;
+    // Per-thread histogram of drag x-force by cell (reduced into tau_p_node).
+    std::vector<double> drag_hist;
+    int hist_threads = 1;
+
+    void configure(const WindParams& params, double lx, double ly, double lz);
+    int cells() const { return (int)u_tau_cell.size(); }
+
+    // Eq. 2, or the integrated profile of Eqs 3-4 when feedback has run.
+    inline double velocity(double z) const {
+        const double zr = z - h0;
+        if (zr <= 0.0) return 0.0;
+        int k = (int)(zr / p.dz);
+        const int kmax = cells() - 1;
+        if (k > kmax) k = kmax;
+        const double zk = k * p.dz;
+        return u_node[k] + u_tau_cell[k] / p.kappa * std::log((zr + p.z0) / (zk + p.z0));
+    }
+    inline int cell_of(double z) const {
+        const double zr = z - h0;
+        if (zr <= 0.0) return -1;
+        int k = (int)(zr / p.dz);
+        return k < cells() ? k : cells() - 1;
+    }
+
+    // Recompute u_node from tau_p_node (Eqs 3-4), integrating the log exactly
+    // within each cell with u_tau at the cell's mean tau_p.
+    void integrate_profile();
+    // Set tau_p_node from the drag histogram (Eq. 4): tau_p(z_k) = sum over
+    // cells >= k of F_x / A.
+    void reduce_drag_histogram();
+    // The undisturbed log law (Eq. 2): tau_p = 0 everywhere.
+    void reset_profile();
+
+private:
+    double lz_ = 0.0;
+};
+
+}  // namespace saltation

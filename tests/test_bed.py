@@ -1,0 +1,76 @@
+"""Bed preparation: packing, rest criterion, delta0 definition, bed files (DESIGN §2.3)."""
+
+import numpy as np
+import pytest
+
+from saltation.bed import PHI_REF, SettledBed, bed_thickness, packing_fraction, prepare_bed
+from saltation.engine import system_params
+from saltation.scenario import Bed, Box, Ground, Scenario
+
+
+@pytest.fixture(scope="module")
+def paper_density_bed():
+    """N_p = 30 000 in 200 x 8 d_m is 18.75 grains per d_m^2; here 3 000 grains
+    in 20 x 8 d_m, the same grains per area."""
+    scn = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=100), bed=Bed(n_grains=3000))
+    return scn, prepare_bed(scn)
+
+
+def test_poured_bed_packing_and_rest(paper_density_bed):
+    scn, bed = paper_density_bed
+    n = len(bed.radii)
+    pos = bed.state["pos"].reshape(3, n).T
+    lx, ly, _ = scn.lengths()
+    d = scn.d_m
+    # bulk slab away from the floor and the surface
+    phi = packing_fraction(pos, bed.radii, lx * ly, 2 * d, 12 * d)
+    assert 0.55 <= phi <= 0.66
+    assert phi == pytest.approx(PHI_REF, abs=0.02)  # the reference used by delta
+    assert bed.meta["energy_ratio"] < scn.bed.rest_energy
+
+
+def test_delta0_for_paper_grain_count(paper_density_bed):
+    """delta0 for the paper's N_p = 30 000 (by grains per area): 17.0 d_m by our
+    volume definition; the geometric surface h0 agrees within 1 d_m. The paper
+    quotes ~15 d_m; outside 13-18 d_m the definitions would disagree."""
+    scn, bed = paper_density_bed
+    delta0 = bed.meta["delta0_dm"]
+    h0 = bed.meta["h0_m"] / scn.d_m
+    assert 13.0 <= delta0 <= 18.0
+    assert abs(h0 - delta0) < 1.0
+
+
+def test_bed_file_roundtrip_is_bit_for_bit(paper_density_bed, tmp_path):
+    scn, bed = paper_density_bed
+    path = bed.save(tmp_path / "bed.npz")
+    loaded = SettledBed.load(path)
+    for k, v in bed.state.items():
+        assert np.array_equal(np.asarray(v), np.asarray(loaded.state[k])), k
+    assert np.array_equal(bed.radii, loaded.radii) and loaded.meta == bed.meta
+    # continuing from the file is identical to continuing from memory
+    a = bed.system(system_params(scn))
+    b = loaded.system(system_params(scn))
+    a.advance(500)
+    b.advance(500)
+    assert np.array_equal(a.positions, b.positions)
+    assert np.array_equal(a.velocities, b.velocities)
+
+
+def test_rough_ground_is_a_frozen_monolayer():
+    scn = Scenario(box=Box(lx_dm=10, ly_dm=8, lz_dm=60), ground=Ground(kind="rough"),
+                   bed=Bed(delta0_dm=2))
+    bed = prepare_bed(scn)
+    n = len(bed.radii)
+    z = bed.state["pos"].reshape(3, n)[2]
+    frozen = bed.frozen == 1
+    assert frozen.sum() > 0.5 * 10 * 8  # about one grain per d_m^2
+    assert np.all(z[frozen] < 1.5 * scn.d_m)  # a single layer on the floor
+    assert bed.meta["ground_height_m"] > 0.5 * scn.d_m
+    s = bed.system(system_params(scn))
+    mobile = ~frozen
+    # every settled mobile grain is counted in the bed...
+    volume = np.sum(4 / 3 * np.pi * bed.radii[mobile] ** 3)
+    lx, ly, _ = scn.lengths()
+    assert bed_thickness(s, scn.d_m) == pytest.approx(volume / (PHI_REF * lx * ly), rel=1e-12)
+    # ...and N_p was chosen for 2 d_m: 176 random sizes give ~2.5 % scatter in volume
+    assert bed_thickness(s, scn.d_m) / scn.d_m == pytest.approx(2.0, abs=0.15)

@@ -1,0 +1,163 @@
+"""Conservation, friction and periodicity of the DEM core (DESIGN §2.2-2.3)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import D_M, RHO_P, mass_of, params, system
+from saltation import _core
+from saltation.engine import DEFAULT_DT_FRACTION, lightest_pair_contact_time
+from saltation.scenario import Scenario
+
+DT = lightest_pair_contact_time(Scenario()) / DEFAULT_DT_FRACTION
+
+
+def random_gas(n, box, rng, d=D_M, speed=1.0, margin=1.0):
+    """n non-overlapping grains on a jittered lattice in a cube of side box."""
+    k = int(math.ceil(n ** (1 / 3)))
+    sp = box / k
+    assert sp > 1.2 * d
+    idx = np.array([(i, j, l) for i in range(k) for j in range(k) for l in range(k)])[:n]
+    pos = (idx + 0.5) * sp + rng.uniform(-1, 1, (n, 3)) * 0.5 * (sp - 1.1 * d)
+    vel = rng.normal(0, speed, (n, 3))
+    return pos, vel
+
+
+def test_elastic_gas_conserves_energy():
+    """e = 1, mu = 0: total energy drifts < 1e-4 relative over >= 1000 collisions.
+
+    The only error source is the integrator: each contact starts and ends
+    between steps, leaving a phase-dependent O((w dt)^2) energy error that
+    random-walks. Measured drift over ~1000 collisions: 1-3e-4 at the default
+    dt (t_c/30), 0.6e-4 at t_c/60 (used here), 0.1e-4 at t_c/120."""
+    rng = np.random.default_rng(1)
+    L = 12 * D_M
+    p = params(L, L, L, e=1.0, mu=0.0, dt=DT / 2, floor=True)
+    pos, vel = random_gas(60, L, rng)
+    s = system(p, pos, np.full(60, D_M), vel=vel)
+    e0 = s.kinetic_energy() + s.potential_energy()
+    onsets = 0  # contact onsets seen per grain: a grain pair counts twice
+    prev = s.contacts.copy()
+    while onsets < 2000:
+        s.advance(1)
+        c = s.contacts
+        onsets += int(np.sum(c > prev))
+        prev = c
+    # compare between collisions: within a contact the Verlet energy
+    # fluctuates by O((w dt)^2) without drifting
+    while np.any(s.contacts):
+        s.advance(1)
+    e1 = s.kinetic_energy() + s.potential_energy()
+    assert abs(e1 - e0) / e0 < 1e-4
+
+
+def test_sliding_sphere_ends_rolling_at_five_sevenths():
+    """A sphere launched sliding without spin on the floor: Coulomb friction
+    brings it to rolling at v = 5/7 v0 (I = m d^2/10)."""
+    d = D_M
+    p = params(40 * D_M, 10 * D_M, 10 * D_M, e=0.9, mu=0.3, gravity=9.81, dt=DT)
+    m = mass_of(d)
+    z_eq = 0.5 * d - m * 9.81 / 157.0  # resting overlap
+    s = system(p, [[5 * D_M, 5 * D_M, z_eq]], [d])
+    s.advance(20000)  # let the normal oscillation die out
+    v0 = 0.3
+    s.set_velocities(np.array([[v0, 0.0, 0.0]]))
+    # sliding lasts 2 v0 / (7 mu g) ~ 0.03 s
+    s.advance(int(0.06 / DT))
+    v = s.velocities[0, 0]
+    w = s.angular_velocities[0, 1]
+    assert v == pytest.approx(5 / 7 * v0, rel=0.01)
+    assert w * d / 2 == pytest.approx(v, rel=0.01)  # rolling without slip
+
+
+def test_grain_rests_on_frozen_bed():
+    """Static friction: a grain in a pocket of frozen grains drifts < 0.01 d in 1 s."""
+    _core.set_num_threads(1)
+    d = D_M
+    L = 6 * D_M
+    p = params(L, L, 10 * D_M, gravity=9.81, dt=DT)
+    # frozen 3x3 square lattice touching, grain on the middle pocket
+    xs = (np.arange(3) + 0.5) * d * 1.0 + 1.5 * d
+    frozen_pos = np.array([[x, y, 0.5 * d] for x in xs for y in xs])
+    top = [[xs[0] + 0.5 * d, xs[0] + 0.5 * d, 0.5 * d + d / math.sqrt(2) + 0.01 * d]]
+    pos = np.vstack([frozen_pos, top])
+    frz = np.r_[np.ones(9, np.uint8), 0]
+    s = system(p, pos, np.full(10, d), frozen=frz)
+    s.advance(int(0.05 / DT))  # settle into the pocket
+    x0 = s.positions[9].copy()
+    s.advance(int(1.0 / DT))
+    assert np.linalg.norm(s.positions[9] - x0) < 0.01 * d
+    assert s.contacts[9] == 4
+
+
+def test_momentum_conserved_isolated_periodic():
+    """No floor, no gravity: total linear momentum is conserved to rounding
+    (the full neighbour list applies Newton's third law bit for bit)."""
+    rng = np.random.default_rng(2)
+    L = 10 * D_M
+    p = params(L, L, 400 * D_M, floor=False, dt=DT)
+    d = rng.uniform(160e-6, 240e-6, 80)
+    pos, vel = random_gas(80, L, rng, d=240e-6, speed=0.5)
+    pos[:, 2] += 190 * D_M  # far from the top wall and from z = 0
+    s = system(p, pos, d, vel=vel)
+    m = s.masses
+
+    def momentum():
+        return (m[:, None] * s.velocities).sum(axis=0)
+
+    p0 = momentum()
+    scale = np.sum(m[:, None] * np.abs(s.velocities))
+    s.advance(20000)
+    assert np.all(s.positions[:, 2] + d / 2 < p.lz)  # no wall contact happened
+    assert np.sum(s.contacts) > 0 or s.neighbor_builds > 1
+    assert np.all(np.abs(momentum() - p0) < 1e-12 * scale)
+
+
+def test_periodic_wrap_keeps_every_grain_under_shear():
+    """A dense packing with a strong shear profile, 1e5 steps: count, mass, finite."""
+    from saltation.bed import prepare_bed
+    from saltation.scenario import Bed, Box
+    scn = Scenario(box=Box(lx_dm=8, ly_dm=6, lz_dm=40), bed=Bed(delta0_dm=4))
+    bed = prepare_bed(scn)
+    from saltation.engine import system_params
+    s = bed.system(system_params(scn))
+    n0, m0 = s.n, s.masses.sum()
+    z = s.positions[:, 2]
+    v = np.zeros((s.n, 3))
+    v[:, 0] = 200.0 * z  # shear rate 200 1/s: top of the bed at ~0.16 m/s
+    v[:, 1] = -100.0 * z
+    s.set_velocities(v)
+    s.advance(100_000)
+    x = s.positions
+    assert s.n == n0 and s.masses.sum() == m0
+    assert np.all(np.isfinite(x)) and np.all(np.isfinite(s.velocities))
+    lx, ly = s.params.lx, s.params.ly
+    assert np.all((x[:, 0] >= 0) & (x[:, 0] < lx) & (x[:, 1] >= 0) & (x[:, 1] < ly))
+    assert np.all(x[:, 2] > 0)
+
+
+def test_reproducible_same_seed_same_threads():
+    rng = np.random.default_rng(3)
+    L = 10 * D_M
+    p = params(L, L, 20 * D_M, gravity=9.81, dt=DT)
+    pos, vel = random_gas(100, L, rng)
+    runs = []
+    for _ in range(2):
+        s = system(p, pos, np.full(100, D_M), vel=vel)
+        s.advance(20000)
+        runs.append((s.positions, s.velocities, s.angular_velocities))
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+
+
+def test_neighbour_memory_independent_of_box_height():
+    """Cells are hashed: a 1000 d tall box costs what a 50 d tall one does."""
+    rng = np.random.default_rng(4)
+    L = 10 * D_M
+    pos, _ = random_gas(200, L, rng)
+    mem = []
+    for lz in (50 * D_M, 1000 * D_M):
+        s = system(params(L, L, lz, gravity=9.81, dt=DT), pos, np.full(200, D_M))
+        mem.append(s.memory_bytes)
+    assert mem[0] == mem[1]
