@@ -25,6 +25,8 @@ void Wind::configure(const WindParams& params, double lx, double ly, double lz) 
     u_node.assign(k + 1, 0.0);
     u_tau_cell.assign(k, p.ustar);
     tau_p_node.assign(k + 1, 0.0);
+    log_ratio.resize(k);
+    for (int c = 0; c < k; ++c) log_ratio[c] = std::log(((c + 1) * p.dz + p.z0) / (c * p.dz + p.z0));
 #ifdef _OPENMP
     hist_threads = omp_get_max_threads();
 #else
@@ -65,8 +67,7 @@ void Wind::integrate_profile() {
         }
         u_tau_cell[c] = ut;
         // du/dz = u_tau / (kappa (z - h0 + z0)), exact within the cell.
-        u_node[c + 1] = u_node[c] + ut / p.kappa *
-                                        std::log(((c + 1) * p.dz + p.z0) / (c * p.dz + p.z0));
+        u_node[c + 1] = u_node[c] + ut / p.kappa * log_ratio[c];
     }
 }
 

@@ -19,7 +19,7 @@ struct WindParams {
     int feedback_period = 1;     // steps between profile updates
     int bed_height_period = 1000;  // steps between h0 evaluations
     double slow_fraction = 0.1;    // h0: grains slower than this x u* (Carneiro et al. 2011)
-    double bed_solid_fraction = 0.3;  // h0: slow-grain solid fraction that marks the surface
+    double bed_solid_fraction = 0.1;  // h0: slow-grain solid fraction that marks the surface
     double h0_bin = 1e-4;            // m, bin height for the h0 evaluation
 };
 
@@ -48,6 +48,8 @@ public:
     double ground_height = 0.0;  // lowest admissible h0: rigid surface height (m)
     // Grid: node k at z_k = h0 + k dz, k = 0..K; u at nodes; u_tau per cell.
     std::vector<double> u_node, u_tau_cell, tau_p_node;
+    // ln((z_{k+1} - h0 + z0) / (z_k - h0 + z0)) per cell: fixed, as the grid moves with h0.
+    std::vector<double> log_ratio;
     // Per-thread histogram of drag x-force by cell (reduced into tau_p_node).
     std::vector<double> drag_hist;
     int hist_threads = 1;
@@ -58,18 +60,17 @@ public:
     // Eq. 2, or the integrated profile of Eqs 3-4 when feedback has run.
     inline double velocity(double z) const {
         const double zr = z - h0;
-        if (zr <= 0.0) return 0.0;
-        int k = (int)(zr / p.dz);
-        const int kmax = cells() - 1;
-        if (k > kmax) k = kmax;
+        if (!(zr > 0.0)) return 0.0;
+        const int k = cell_of(z);
         const double zk = k * p.dz;
         return u_node[k] + u_tau_cell[k] / p.kappa * std::log((zr + p.z0) / (zk + p.z0));
     }
+    // Cell holding height z (-1 below h0; the top cell for z above the grid).
     inline int cell_of(double z) const {
         const double zr = z - h0;
-        if (zr <= 0.0) return -1;
-        int k = (int)(zr / p.dz);
-        return k < cells() ? k : cells() - 1;
+        if (!(zr > 0.0)) return -1;
+        const double k = zr / p.dz;
+        return k < cells() ? (int)k : cells() - 1;
     }
 
     // Recompute u_node from tau_p_node (Eqs 3-4), integrating the log exactly

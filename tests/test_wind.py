@@ -1,0 +1,68 @@
+"""Wind: Cheng drag (Eq. 1), log profile (Eq. 2) and its feedback integral (Eqs 3-4)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from conftest import D_M, RHO_P, mass_of, params, system
+
+RHO_F, MU_F, KAPPA = 1.225, 1.8702e-5, 0.4
+
+
+def wind_params(ustar=0.4, feedback=True, lz=200 * D_M):
+    p = params(10 * D_M, 10 * D_M, lz, gravity=9.81, dt=4e-7)
+    p.wind.enabled = True
+    p.wind.ustar = ustar
+    p.wind.feedback = feedback
+    p.wind.z0 = D_M / 30
+    p.wind.dz = D_M / 2
+    return p
+
+
+def test_terminal_velocity_matches_cheng():
+    """A grain falling in still air: m g = (pi d^2/8) rho_f C_d v^2, C_d from
+    Cheng (1997), solved here independently with brentq."""
+    d = D_M
+    m = mass_of(d)
+
+    def balance(v):
+        re = RHO_F * v * d / MU_F
+        cd = ((32 / re) ** (2 / 3) + 1) ** 1.5
+        return math.pi * d**2 / 8 * RHO_F * cd * v * v - m * 9.81
+
+    v_t = brentq(balance, 1e-3, 10.0)
+    p = wind_params(ustar=0.0, lz=20000 * D_M)
+    p.floor = False
+    p.dt = 2e-5  # no contacts: the step only has to resolve the drag relaxation (~0.1 s)
+    s = system(p, [[5 * D_M, 5 * D_M, 19000 * D_M]], [d])
+    s.advance(int(1.5 / p.dt))  # > 10 relaxation times
+    assert -s.velocities[0, 2] == pytest.approx(v_t, rel=0.01)
+
+
+def test_profile_without_grains_is_the_log_law():
+    p = wind_params()
+    s = system(p, [[5 * D_M, 5 * D_M, 0.5 * D_M]], [D_M])
+    s.h0 = 0.0
+    z = np.linspace(0.01 * D_M, 150 * D_M, 500)
+    s.set_tau_p(np.zeros_like(s.wind_nodes_tau_p))
+    u = s.wind_velocity(z)
+    ref = 0.4 / KAPPA * np.log((z + D_M / 30) / (D_M / 30))
+    np.testing.assert_allclose(u, ref, rtol=1e-12)
+    assert np.all(s.wind_velocity(np.array([-D_M, 0.0])) == 0.0)
+
+
+def test_prescribed_tau_p_integrates_exactly():
+    """tau_p(z) = tau f with f constant: u_tau = u* sqrt(1 - f), so u = sqrt(1-f) x log law."""
+    p = wind_params()
+    s = system(p, [[5 * D_M, 5 * D_M, 0.5 * D_M]], [D_M])
+    s.h0 = 0.0
+    tau = RHO_F * 0.4**2
+    s.set_tau_p(np.full_like(s.wind_nodes_tau_p, 0.36 * tau))
+    z = np.linspace(0.01 * D_M, 150 * D_M, 200)
+    ref = 0.8 * 0.4 / KAPPA * np.log((z + D_M / 30) / (D_M / 30))
+    np.testing.assert_allclose(s.wind_velocity(z), ref, rtol=1e-12)
+    # tau_p above rho_f u*^2 stops the wind (u_tau = 0)
+    s.set_tau_p(np.full_like(s.wind_nodes_tau_p, 2 * tau))
+    assert np.all(s.wind_velocity(z) == 0.0)
