@@ -246,6 +246,14 @@ void System::compute_contact_forces() {
             const double vi = visc / inv_inertia[i];
             double t0 = -vi * wx[i], t1 = -vi * wy[i], t2 = -vi * wz[i];
             int nc = 0;
+            auto add = [&](const ContactForce& cf) {
+                f0 += cf.force.x;
+                f1 += cf.force.y;
+                f2 += cf.force.z;
+                t0 += cf.torque.x;
+                t1 += cf.torque.y;
+                t2 += cf.torque.z;
+            };
 
             if (wind_on) {
                 // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
@@ -274,12 +282,7 @@ void System::compute_contact_forces() {
                     const ContactForce cf =
                         contact_force(nrm, overlap, vr, wr, ri, kn, kt, mu,
                                       damping_of(Restitution ? dfac * std::sqrt(mi) : mi), dt, xi);
-                    f0 += cf.force.x;
-                    f1 += cf.force.y;
-                    f2 += cf.force.z;
-                    t0 += cf.torque.x;
-                    t1 += cf.torque.y;
-                    t2 += cf.torque.z;
+                    add(cf);
                     ground_sum += cf.force.x;
                     ++nc;
                 } else {
@@ -308,12 +311,7 @@ void System::compute_contact_forces() {
                               ri * wz[i] + rj * wz[j]};
                 const ContactForce cf = contact_force(nrm, rsum - r, vr, wr, ri, kn, kt, mu,
                                                       damping_of(pair_coef[k]), dt, xi);
-                f0 += cf.force.x;
-                f1 += cf.force.y;
-                f2 += cf.force.z;
-                t0 += cf.torque.x;
-                t1 += cf.torque.y;
-                t2 += cf.torque.z;
+                add(cf);
                 if (frozen[j]) ground_sum += cf.force.x;
                 ++nc;
             }
