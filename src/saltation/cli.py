@@ -32,12 +32,10 @@ def cmd_run(args) -> int:
     snap_dir = out.with_suffix("").with_name(out.stem + "_snapshots")
     writer = (lambda s, k: write_vtk_snapshot(s, snap_dir / f"grains_{k:05d}.vtk"))
     rec = run(scn, progress=not args.quiet, snapshot_writer=writer)
-    write_result(rec, out)
-    import xarray as xr
-    with xr.open_dataset(out, engine="h5netcdf") as ds:
-        print(f"wrote {out}: Q = {float(ds.Q_mean):.4g} ± {float(ds.Q_err):.2g} kg/(m s) after "
-              f"t = {float(ds.steady_onset):.2f} s, delta_s = {float(ds.delta_s) / scn.d_m:.2f} d_m, "
-              f"{int(ds.n_hops)} hops; wall time {rec.wall_time:.0f} s")
+    ds = write_result(rec, out)
+    print(f"wrote {out}: Q = {float(ds.Q_mean):.4g} ± {float(ds.Q_err):.2g} kg/(m s) after "
+          f"t = {float(ds.steady_onset):.2f} s, delta_s = {float(ds.delta_s) / scn.d_m:.2f} d_m, "
+          f"{int(ds.n_hops)} hops; wall time {rec.wall_time:.0f} s")
     return 0
 
 

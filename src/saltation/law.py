@@ -111,38 +111,49 @@ def _apply(func, args: dict, name: str, units: str, long_name: str):
     return res if np.ndim(res) else float(res)
 
 
-# --- Eqs 6-8 -------------------------------------------------------------------
+# --- Eqs 5-8 on plain numpy arrays (the one place each equation is written) ---
+
+def _ustar_t_np(s, c: LawCoefficients):
+    return c.ustar_t_inf * (1 - c.C_t * np.exp(-c.c_t * s))  # Eq. 6
+
+
+def _a_np(s, c: LawCoefficients):
+    return c.a_inf * (1 - c.C_a * np.exp(-c.c_a * s))  # Eq. 7
+
+
+def _b_np(s, c: LawCoefficients):
+    return c.b_inf * np.exp(-c.c_b * np.sqrt(s))  # Eq. 8
+
+
+def _eq5(u, ut, a, b, d, rho_f, g):
+    """Eq. 5 for given u*t, a, b; 0 at and below threshold."""
+    q = a * (1 + b * (u / ut - 1)) * np.sqrt(d / g) * rho_f * (u * u - ut * ut)
+    return np.where(u > ut, q, 0.0)
+
+
+def _flux_np(u, s, d, rho_f, g, c: LawCoefficients):
+    return _eq5(u, _ustar_t_np(s, c), _a_np(s, c), _b_np(s, c), d, rho_f, g)
+
+
+# --- public functions --------------------------------------------------------
 
 def threshold_ustar(cover_dm, coeffs: LawCoefficients = PUBLISHED):
     """u*t(delta_s) in m/s (Eq. 6); cover_dm = delta_s / d."""
     _check("cover_dm", cover_dm)
-    c = coeffs
-    return _apply(lambda s: c.ustar_t_inf * (1 - c.C_t * np.exp(-c.c_t * s)),
-                  {"cover_dm": cover_dm}, "ustar_t", "m s-1", "threshold shear velocity")
+    return _apply(lambda s: _ustar_t_np(s, coeffs), {"cover_dm": cover_dm},
+                  "ustar_t", "m s-1", "threshold shear velocity")
 
 
 def coefficient_a(cover_dm, coeffs: LawCoefficients = PUBLISHED):
     """a(delta_s) (Eq. 7), dimensionless."""
     _check("cover_dm", cover_dm)
-    c = coeffs
-    return _apply(lambda s: c.a_inf * (1 - c.C_a * np.exp(-c.c_a * s)),
-                  {"cover_dm": cover_dm}, "a", "1", "flux coefficient a")
+    return _apply(lambda s: _a_np(s, coeffs), {"cover_dm": cover_dm}, "a", "1", "flux coefficient a")
 
 
 def coefficient_b(cover_dm, coeffs: LawCoefficients = PUBLISHED):
     """b(delta_s) (Eq. 8), dimensionless; b(0) = b_inf."""
     _check("cover_dm", cover_dm)
-    c = coeffs
-    return _apply(lambda s: c.b_inf * np.exp(-c.c_b * np.sqrt(s)),
-                  {"cover_dm": cover_dm}, "b", "1", "flux coefficient b")
-
-
-def _flux_np(u, s, d, rho_f, g, c: LawCoefficients):
-    ut = c.ustar_t_inf * (1 - c.C_t * np.exp(-c.c_t * s))
-    a = c.a_inf * (1 - c.C_a * np.exp(-c.c_a * s))
-    b = c.b_inf * np.exp(-c.c_b * np.sqrt(s))
-    q = a * (1 + b * (u / ut - 1)) * np.sqrt(d / g) * rho_f * (u * u - ut * ut)
-    return np.where(u > ut, q, 0.0)
+    return _apply(lambda s: _b_np(s, coeffs), {"cover_dm": cover_dm}, "b", "1", "flux coefficient b")
 
 
 def flux(ustar, cover_dm, *, d=D_M, rho_f=RHO_F, g=G, coeffs: LawCoefficients = PUBLISHED):
@@ -268,7 +279,7 @@ def fit_per_cover(table, *, d=D_M, rho_f=RHO_F, g=G) -> "xr.Dataset":
         sig = t["sigma_Q"][m] if t["sigma_Q"] is not None else None
 
         def f(uu, a, b, ut):
-            return np.where(uu > ut, a * (1 + b * (uu / ut - 1)) * np.sqrt(d / g) * rho_f * (uu**2 - ut**2), 0.0)
+            return _eq5(uu, ut, a, b, d, rho_f, g)
 
         p0 = [coefficient_a(c), coefficient_b(c), threshold_ustar(c)]
         p, pc = curve_fit(f, u, q, p0=p0, sigma=sig, absolute_sigma=sig is not None, maxfev=20000)

@@ -123,18 +123,20 @@ def to_dataset(rec: RunRecord) -> xr.Dataset:
     return ds
 
 
-def write_result(rec: RunRecord, path: str | Path) -> Path:
-    """Write atomically: a failure never leaves a partial result file."""
+def write_result(rec: RunRecord, path: str | Path) -> xr.Dataset:
+    """Write atomically (a failure never leaves a partial result file); return
+    the dataset written."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
+    ds = to_dataset(rec)
     try:
-        to_dataset(rec).to_netcdf(tmp, engine="h5netcdf")
+        ds.to_netcdf(tmp, engine="h5netcdf")
         tmp.replace(path)
     finally:
         if tmp.exists():
             tmp.unlink()
-    return path
+    return ds
 
 
 def write_vtk_snapshot(system, path: str | Path) -> Path:
