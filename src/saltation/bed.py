@@ -76,7 +76,8 @@ class SettledBed:
         return int(np.sum(self.frozen == 0))
 
     def system(self, params: _core.SystemParams) -> _core.System:
-        """A System in exactly this state, with the given parameters (wind, dt...)."""
+        """A System in exactly this state, with the given parameters (wind, dt...).
+        Its clock starts at t = 0 (the settling time is in meta["settle_time"])."""
         n = len(self.radii)
         pos = self.state["pos"].reshape(3, n).T
         s = make_system(params, pos, self.radii, self.density, self.frozen)
@@ -84,7 +85,7 @@ class SettledBed:
         s.set_state(
             st["pos"], st["vel"], st["omega"], st["force"], st["torque"], st["floor_history"],
             st["image_x"], st["nl_start"], st["nl_index"], st["nl_history"], st["nl_ref_pos"],
-            int(st["time_steps"]), float(st["h0"]), float(st["ground_height"]),
+            0, float(st["h0"]), float(st["ground_height"]),
         )
         return s
 

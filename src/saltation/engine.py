@@ -88,6 +88,7 @@ def system_params(scn: Scenario, *, wind: bool = False, dt: float | None = None)
     w.dz = sw.dz_dm * scn.d_m
     w.h0_bin = 0.5 * scn.d_m
     w.feedback_period = sw.feedback_period
+    w.relaxation_time = sw.relaxation_time
     w.bed_height_period = sw.bed_height_period
     m = p.measure
     m.sample_period = scn.run.sample_period

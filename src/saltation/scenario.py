@@ -142,6 +142,8 @@ class Wind(_Model):
     ustar: float = Field(0.4, ge=0, le=2.0, description="shear velocity u* (m/s)")
     feedback: bool = True
     feedback_period: int = Field(1, ge=1, description="steps between profile updates")
+    relaxation_time: float = Field(
+        1e-3, ge=0, description="s; time constant of tau_p following the grain drag (0: instantaneous)")
     rho_f: float = Field(1.225, gt=0, description="kg/m^3")
     mu_f: float = Field(1.8702e-5, gt=0, description="kg/(m s)")
     kappa: float = Field(0.4, gt=0)

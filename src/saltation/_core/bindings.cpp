@@ -103,6 +103,7 @@ NB_MODULE(_core, m) {
         .def_rw("z0", &saltation::WindParams::z0)
         .def_rw("dz", &saltation::WindParams::dz)
         .def_rw("feedback_period", &saltation::WindParams::feedback_period)
+        .def_rw("relaxation_time", &saltation::WindParams::relaxation_time)
         .def_rw("bed_height_period", &saltation::WindParams::bed_height_period)
         .def_rw("slow_fraction", &saltation::WindParams::slow_fraction)
         .def_rw("bed_solid_fraction", &saltation::WindParams::bed_solid_fraction)

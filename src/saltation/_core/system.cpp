@@ -327,7 +327,9 @@ void System::compute_contact_forces() {
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;
     if (bin_drag) {
-        wind.reduce_drag_histogram();
+        const double tr = params.wind.relaxation_time;
+        const double w = tr > 0.0 ? std::min(1.0, fb * params.dt / tr) : 1.0;
+        wind.reduce_drag_histogram(w);
         wind.integrate_profile();
     }
 }

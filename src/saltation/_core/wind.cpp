@@ -16,6 +16,8 @@ void Wind::configure(const WindParams& params, double lx, double ly, double lz) 
         if (!(p.z0 > 0.0)) throw std::invalid_argument("wind.z0 must be > 0");
         if (!(p.ustar >= 0.0)) throw std::invalid_argument("wind.ustar must be >= 0");
         if (p.feedback_period < 1) throw std::invalid_argument("wind.feedback_period must be >= 1");
+        if (!(p.relaxation_time >= 0.0))
+            throw std::invalid_argument("wind.relaxation_time must be >= 0");
         if (p.bed_height_period < 1)
             throw std::invalid_argument("wind.bed_height_period must be >= 1");
     }
@@ -41,7 +43,7 @@ void Wind::reset_profile() {
     integrate_profile();
 }
 
-void Wind::reduce_drag_histogram() {
+void Wind::reduce_drag_histogram(double weight) {
     const int k = cells();
     // Cumulative sum from the top: grains in cells >= k lie above node k.
     double acc = 0.0;
@@ -50,7 +52,7 @@ void Wind::reduce_drag_histogram() {
         double s = 0.0;
         for (int t = 0; t < hist_threads; ++t) s += drag_hist[(size_t)t * k + c];
         acc += s;
-        tau_p_node[c] = acc / area;  // Eq. 4
+        tau_p_node[c] += weight * (acc / area - tau_p_node[c]);  // Eq. 4, relaxed
     }
 }
 

@@ -17,6 +17,12 @@ struct WindParams {
     double z0 = 2e-4 / 30.0;     // m, d_m / 30
     double dz = 1e-4;            // m, vertical grid spacing of the profile
     int feedback_period = 1;     // steps between profile updates
+    // Time constant (s) over which tau_p follows the instantaneous grain drag:
+    // tau_p += (feedback_period dt / relaxation_time) (tau_p,inst - tau_p).
+    // 0 updates tau_p to the instantaneous value (the paper's literal scheme),
+    // which oscillates with growing amplitude once the grain-borne stress nears
+    // rho_f u*^2 (the explicit loop gain exceeds 1); see docs/wind.md.
+    double relaxation_time = 1e-3;
     int bed_height_period = 1000;  // steps between h0 evaluations
     double slow_fraction = 0.1;    // h0: grains slower than this x u* (Carneiro et al. 2011)
     double bed_solid_fraction = 0.1;  // h0: slow-grain solid fraction that marks the surface
@@ -76,9 +82,9 @@ public:
     // Recompute u_node from tau_p_node (Eqs 3-4), integrating the log exactly
     // within each cell with u_tau at the cell's mean tau_p.
     void integrate_profile();
-    // Set tau_p_node from the drag histogram (Eq. 4): tau_p(z_k) = sum over
-    // cells >= k of F_x / A.
-    void reduce_drag_histogram();
+    // Move tau_p_node towards the drag histogram (Eq. 4): tau_p(z_k) = sum
+    // over cells >= k of F_x / A, blended with weight in (0, 1].
+    void reduce_drag_histogram(double weight);
     // The undisturbed log law (Eq. 2): tau_p = 0 everywhere.
     void reset_profile();
 
