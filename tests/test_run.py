@@ -93,3 +93,18 @@ def test_result_file_has_every_documented_variable_with_units(result):
         assert ds[n].attrs.get("units") and ds[n].attrs.get("long_name"), n
     assert ds.attrs["software_version"] and "ustar" in ds.attrs["scenario"]
     assert ds.time.attrs["units"] == "s" and ds.z.attrs["units"] == "m"
+
+
+def test_plot_and_snapshot(result, tmp_path):
+    from saltation.cli import main
+    from saltation.output import write_vtk_snapshot
+    scn, ds = result
+    assert main(["plot", ds.encoding["source"], "--out", str(tmp_path)]) == 0
+    for name in ("flux.png", "profiles.png", "side_view.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    # a VTK snapshot of a small system: header counts match the grains
+    from conftest import D_M, params, system
+    s = system(params(), [[5 * D_M, 5 * D_M, 5 * D_M], [8 * D_M, 5 * D_M, 5 * D_M]], [D_M, D_M])
+    text = write_vtk_snapshot(s, tmp_path / "g.vtk").read_text().splitlines()
+    assert "POINTS 2 double" in text and "POINT_DATA 2" in text
+    assert [float(v) for v in text[text.index("POINTS 2 double") + 1].split()] == pytest.approx([5 * D_M] * 3)
