@@ -1,53 +1,157 @@
-"""W1 benchmark: settled bed, contacts only; seconds per particle-step on 1 and 2 threads.
+"""W1/W2 benchmark: saltation against LAMMPS on the same settled beds.
 
-    python benchmarks/bench_dem.py [--steps 2000]
+    python benchmarks/bench_dem.py [--steps 2000] [--lammps-python PATH] [--out docs/benchmarks]
 
-The 3 000-grain bed (20 x 8 d_m, delta0 = 17 d_m) is poured and settled; the
-paper-size bed (200 x 8 d_m, ~30 000 grains) is that bed tiled 10 times
-along x (then re-settled for 2 000 steps), which avoids a ~5 min pour.
+Beds: 3 000 grains in 20 x 8 d_m (poured and settled here) and the
+paper-size 200 x 8 d_m bed (~30 000 grains: the small bed tiled 10 times
+along x, then 2 000 steps to relax the seams). Rows:
+
+- W1, contacts only, saltation with damping = "lammps" (gamma_n = gamma_t
+  fixed, the e = 0.9 value for the mean pair) -- like for like with LAMMPS
+  pair gran/hooke/history + fix wall/gran, 1 and 2 MPI ranks split along x;
+- W1 with per-pair restitution damping (saltation's default);
+- W2 wind at u* = 0.4 m/s on the same bed, feedback every step and profile
+  held fixed (drag, profile and measurements cost; saltation only).
+
+Prints a Markdown table and writes it with machine details to --out.
 """
 
 import argparse
+import json
+import math
+import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from saltation import _core
 from saltation.bed import prepare_bed
-from saltation.engine import make_system, system_params
-from saltation.scenario import Bed, Box, Scenario
+from saltation.engine import make_system, system_params, zeta_from_restitution
+from saltation.scenario import Bed, Box, Contact, Scenario
+
+SMALL = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=3000))
+BIG = Scenario(box=Box(lx_dm=200, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=30000))
 
 
-def rate(system, steps):
+def lammps_gamma(scn: Scenario) -> float:
+    """gamma_n (1/s) giving e = 0.9 for the mean pair m_eff = m/2."""
+    m = scn.grains.density * scn.grains.mean_volume()
+    return 2 * zeta_from_restitution(0.9) * math.sqrt(scn.contact.kn / (0.5 * m))
+
+
+def with_lammps_damping(scn: Scenario) -> Scenario:
+    g = lammps_gamma(scn)
+    return scn.model_copy(update={"contact": Contact(damping="lammps", gamma_n=g, gamma_t=g)})
+
+
+def time_ours(system, steps):
     system.advance(200)
     t = time.perf_counter()
     system.advance(steps)
     return (time.perf_counter() - t) / steps / system.n
 
 
+def export_for_lammps(pos, radii, scn, dt, folder: Path, tag: str):
+    lx, ly, lz = scn.lengths()
+    data = folder / f"{tag}.data"
+    with open(data, "w") as f:
+        f.write(f"saltation bed {tag}\n\n{len(radii)} atoms\n1 atom types\n\n0 {lx!r} xlo xhi\n"
+                f"0 {ly!r} ylo yhi\n0 {lz!r} zlo zhi\n\nAtoms # sphere\n\n")
+        for i, (p, r) in enumerate(zip(pos, radii)):
+            f.write(f"{i + 1} 1 {2 * r!r} {scn.grains.density!r} {p[0]!r} {p[1]!r} {p[2]!r}\n")
+    c = with_lammps_damping(scn).contact
+    params = folder / f"{tag}.json"
+    params.write_text(json.dumps({"dt": dt, "kn": c.kn, "kt": c.kt, "mu": c.mu, "gamma_n": c.gamma_n,
+                                  "gamma_t": c.gamma_t, "skin": scn.run.skin_dm * scn.d_m}))
+    return data, params
+
+
+def time_lammps(python, ranks, data, params, steps):
+    env = dict(os.environ)
+    libdir = str(Path(python).resolve().parent.parent / "lib")
+    env["LD_LIBRARY_PATH"] = libdir + ":" + env.get("LD_LIBRARY_PATH", "")
+    env["OMP_NUM_THREADS"] = "1"
+    mpiexec = Path(python).parent / "mpiexec"
+    cmd = [str(mpiexec), "-n", str(ranks), python, str(Path(__file__).parent / "lammps_peer.py"),
+           str(data), str(params), str(steps)]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout
+    _, wall, st, natoms = next(l for l in out.splitlines() if l.startswith("seconds")).split()
+    return float(wall) / int(st) / int(natoms)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--lammps-python", help="python of an environment with `lammps[mpi]`")
+    ap.add_argument("--out", default="docs/benchmarks")
     a = ap.parse_args()
-    small = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=3000))
-    bed = prepare_bed(small)
-    n = len(bed.radii)
-    pos = bed.state["pos"].reshape(3, n).T
-    lx = small.lengths()[0]
-    big = Scenario(box=Box(lx_dm=200, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=30000))
+
+    _core.set_num_threads(2)
+    small_bed = prepare_bed(SMALL)
+    n = len(small_bed.radii)
+    pos = small_bed.state["pos"].reshape(3, n).T
+    dt = system_params(SMALL).dt
+    lx = SMALL.lengths()[0]
     tiled = np.vstack([pos + [k * lx, 0, 0] for k in range(10)])
-    big_sys = make_system(system_params(big), tiled, np.tile(bed.radii, 10), small.grains.density)
-    big_sys.advance(2000)
-    print(f"# machine: {platform.processor() or platform.machine()}, {platform.system()}; dt = {big_sys.params.dt:.3g} s")
-    print("| grains | threads | s / particle-step | steps / s | core memory / grain (B) |")
-    print("|---|---|---|---|---|")
-    for label, make in (("3000", lambda: bed.system(system_params(small))), ("30000", lambda: big_sys)):
-        for th in (1, 2):
-            _core.set_num_threads(th)
-            s = make()
-            r = rate(s, a.steps)
-            print(f"| {s.n} | {th} | {r:.3g} | {1 / (r * s.n):.0f} | {s.memory_bytes / s.n:.0f} |")
+    tiled_r = np.tile(small_bed.radii, 10)
+    big = make_system(system_params(BIG), tiled, tiled_r, SMALL.grains.density)
+    big.advance(2000)  # relax the seams
+    beds = {"3000": (SMALL, small_bed.state["pos"].reshape(3, n).T, small_bed.radii),
+            "30000": (BIG, big.positions, big.radii)}
+
+    rows = []
+    tmp = Path(tempfile.mkdtemp(prefix="saltation-bench-"))
+    for label, (scn, p, r) in beds.items():
+        data, params = export_for_lammps(p, r, scn, dt, tmp, label)
+        variants = {
+            "W1 lammps-damping": (with_lammps_damping(scn), False, True),
+            "W1 restitution": (scn, False, True),
+            "W2 feedback": (scn, True, True),
+            "W2 fixed profile": (scn, True, False),
+        }
+        for threads in (1, 2):
+            _core.set_num_threads(threads)
+            for name, (sc, wind, fb) in variants.items():
+                prm = system_params(sc, wind=wind, dt=dt)
+                prm.wind.ustar = 0.4
+                prm.wind.feedback = fb
+                s = make_system(prm, p, r, scn.grains.density)
+                s.update_bed_height()
+                ours = time_ours(s, a.steps)
+                peer = None
+                if name.startswith("W1 lammps") and a.lammps_python:
+                    peer = time_lammps(a.lammps_python, threads, data, params, a.steps)
+                rows.append((label, name, threads, ours, s.memory_bytes / s.n, peer))
+                print(rows[-1], flush=True)
+
+    lines = ["| grains | work | threads (ranks) | saltation s/particle-step | steps/s | core B/grain "
+             "| LAMMPS s/particle-step | LAMMPS / saltation |", "|---|---|---|---|---|---|---|---|"]
+    for label, name, th, ours, mem, peer in rows:
+        n_g = int(label)
+        pe = f"{peer:.3g}" if peer else "–"
+        ra = f"{peer / ours:.2f}" if peer else "–"
+        lines.append(f"| {n_g} | {name} | {th} | {ours:.3g} | {1 / (ours * n_g):.0f} | {mem:.0f} | {pe} | {ra} |")
+    paper_steps = 15.0 / dt
+    best = min(o for lab, nm, th, o, *_ in rows if lab == "30000" and nm == "W2 feedback")
+    lines.append("")
+    lines.append(f"Projected paper-scale run (30 000 grains, 15 s, dt = {dt:.3g} s, W2 feedback, "
+                 f"2 threads): {paper_steps * 30000 * best / 3600:.1f} h.")
+    table = "\n".join(lines)
+    print(table)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")),
+               platform.processor())
+    (out / "w1_w2.md").write_text(
+        f"# W1/W2 benchmark\n\nCommand: `python benchmarks/bench_dem.py --steps {a.steps}"
+        f"{' --lammps-python ' + a.lammps_python if a.lammps_python else ''}`\n\n"
+        f"Machine: {cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}; "
+        f"Python {sys.version.split()[0]}; date {time.strftime('%Y-%m-%d')}.\n\n{table}\n")
 
 
 if __name__ == "__main__":

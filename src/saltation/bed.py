@@ -122,7 +122,7 @@ def bed_key(scn: Scenario) -> str:
         "seed": scn.seed,
         "dt": scn.run.dt,
         "skin_dm": scn.run.skin_dm,
-        "format": 1,
+        "format": 2,  # 2: half neighbour list in the saved state
     }
     return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
 

@@ -3,10 +3,8 @@
 // DESIGN §2.2; paper SI Eqs 2-6 (SI Eq. 3 normal force, SI Eq. 4 tangential
 // force, SI Eq. 6 torque).
 //
-// The function is written so that evaluating the pair from j's side gives
-// exactly the negated force and the negated history (IEEE arithmetic is
-// symmetric under the sign flips used here); with a full neighbour list this
-// gives Newton's third law to the last bit without atomics.
+// Each pair is evaluated once (half neighbour list); the force on j is the
+// exact negative of the force on i, so Newton's third law holds to the bit.
 #pragma once
 #include <cmath>
 
@@ -28,15 +26,15 @@ struct Damping {
 
 // Result of one contact evaluation, as seen by grain i.
 struct ContactForce {
-    Vec3 force;   // total contact force on i (N)
-    Vec3 torque;  // torque on i about its centre (N m)
+    Vec3 force;    // total contact force on i (N); -force acts on j
+    Vec3 n_x_ft;   // n x F_t (N); the torque on i is -R_i n x F_t, on j -R_j n x F_t (SI Eq. 6)
 };
 
 // n: unit normal from j to i; overlap > 0 (m); vr = v_i - v_j (m/s);
-// wr = R_i w_i + R_j w_j (m/s, vector); radius_i = R_i (m);
+// wr = R_i w_i + R_j w_j (m/s, vector);
 // xi: tangential displacement history (m), updated in place.
 inline ContactForce contact_force(const Vec3& n, double overlap, const Vec3& vr, const Vec3& wr,
-                                  double radius_i, double kn, double kt, double mu,
+                                  double kn, double kt, double mu,
                                   const Damping& c, double dt, double* xi) {
     // SI Eq. 3: normal spring-dashpot on the normal relative velocity.
     const double vnn = dot(vr, n);
@@ -89,10 +87,7 @@ inline ContactForce contact_force(const Vec3& n, double overlap, const Vec3& vr,
         }
     }
 
-    // SI Eq. 6: torque on i is -R_i n x F_t.
-    const Vec3 nxft = cross(n, ft);
-    return {{fn.x + ft.x, fn.y + ft.y, fn.z + ft.z},
-            {-radius_i * nxft.x, -radius_i * nxft.y, -radius_i * nxft.z}};
+    return {{fn.x + ft.x, fn.y + ft.y, fn.z + ft.z}, cross(n, ft)};
 }
 
 }  // namespace saltation

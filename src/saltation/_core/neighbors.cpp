@@ -90,6 +90,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
                     for (int32_t k = bucket_start_[b]; k < bucket_start_[b + 1]; ++k) {
                         const int j = bucket_items_[k];
                         if (j == i || cell_of_[j] != target) continue;
+                        if (!frozen[j] && j < i) continue;  // half list: pair owned by min(i, j)
                         const double ddx = min_image(x[i] - x[j], box.lx);
                         const double ddy = min_image(y[i] - y[j], box.ly);
                         const double ddz = z[i] - z[j];

@@ -5,10 +5,9 @@
 // scale with the number of grains, not with the box volume (a 1000 d tall box
 // with grains in the bottom 2 % costs the same as a short one).
 //
-// The list is "full" (every mobile grain lists all its neighbours, mobile and
-// frozen): forces on i are computed by the thread that owns i, with no atomics
-// and a summation order independent of the thread count. Frozen grains hold no
-// list, so frozen-frozen pairs never appear (SI §S1.2).
+// The list is "half": mobile grain i lists its mobile neighbours j > i and all
+// its frozen neighbours, so every pair is evaluated once. Frozen grains hold
+// no list, so frozen-frozen pairs never appear (SI §S1.2).
 #pragma once
 #include <cstddef>
 #include <cstdint>

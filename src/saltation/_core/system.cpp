@@ -119,9 +119,14 @@ double System::contact_time_lightest_pair() const {
 }
 
 void System::ensure_neighbors() {
+    const Box box{params.lx, params.ly, params.lz};
+    rebuild_if_moved(neighbors.max_displacement2(n, pos.data(), frozen.data(), box));
+}
+
+void System::rebuild_if_moved(double max_disp2) {
     const double s = 0.5 * params.skin;
     const Box box{params.lx, params.ly, params.lz};
-    if (neighbors.max_displacement2(n, pos.data(), frozen.data(), box) > s * s) {
+    if (max_disp2 > s * s) {
         neighbors.build(n, pos.data(), radius.data(), frozen.data(), box, params.skin);
         fill_pair_coefficients();
     }
@@ -142,7 +147,7 @@ void System::fill_pair_coefficients() {
     }
 }
 
-void System::kick(double h) {
+void System::kick(double h, bool track) {
     double* vx = vel.data();
     double* wx = omega.data();
     const double* fx = force.data();
@@ -155,17 +160,22 @@ void System::kick(double h) {
             vx[k] += a * fx[k];
             wx[k] += b * tx[k];
         }
+        if (track && !frozen[i]) track_hop(i);
     }
 }
 
-void System::drift() {
+double System::drift() {
     const double dt = params.dt;
     double* x = pos.data();
     double* y = x + n;
     double* z = y + n;
     double* vz = vel.data() + 2 * (size_t)n;
     const double lx = params.lx, ly = params.ly, lz = params.lz;
-#pragma omp parallel for schedule(static)
+    // Largest squared displacement since the last list build (skin criterion).
+    const double* ref = neighbors.ref_pos.data();
+    const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
+    double m = have_ref ? 0.0 : INFINITY;
+#pragma omp parallel for schedule(static) reduction(max : m)
     for (int i = 0; i < n; ++i) {
         if (frozen[i]) continue;
         x[i] += dt * vel[i];
@@ -186,7 +196,14 @@ void System::drift() {
             z[i] = 2.0 * (lz - radius[i]) - z[i];
             vz[i] = -vz[i];
         }
+        if (have_ref) {
+            const double dx = min_image(x[i] - ref[i], lx);
+            const double dy = min_image(y[i] - ref[n + i], ly);
+            const double dz = z[i] - ref[2 * (size_t)n + i];
+            m = std::max(m, dx * dx + dy * dy + dz * dz);
+        }
     }
+    return m;
 }
 
 template <bool Restitution>
@@ -225,19 +242,41 @@ void System::compute_contact_forces() {
     const bool bin_drag = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
     double drag_sum = 0.0, ground_sum = 0.0;
 
+    // Half list: each pair is evaluated once, by the thread that owns i. Each
+    // thread owns a contiguous block of grains; the reaction on j goes straight
+    // into the arrays when j is in the block, otherwise into the thread's halo,
+    // applied after the loop in thread order. No atomics, and a summation order
+    // fixed for a given thread count.
+#ifdef _OPENMP
+    const int max_threads = omp_get_max_threads();
+#else
+    const int max_threads = 1;
+#endif
+    if ((int)halo_.size() < max_threads) halo_.resize(max_threads);
+
 #pragma omp parallel reduction(+ : drag_sum, ground_sum)
     {
+        const int tid = thread_id();
+#ifdef _OPENMP
+        const int nth = omp_get_num_threads();
+#else
+        const int nth = 1;
+#endif
+        const int lo = (int)((int64_t)n * tid / nth), hi = (int)((int64_t)n * (tid + 1) / nth);
+        std::vector<HaloEntry>& halo = halo_[tid];
+        halo.clear();
         double* hist = nullptr;
         if (bin_drag) {
-            hist = wind.drag_hist.data() + (size_t)thread_id() * hist_cells;
+            hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
             std::fill(hist, hist + hist_cells, 0.0);
         }
-#pragma omp for schedule(static)
-        for (int i = 0; i < n; ++i) {
+
+        // Pass 1: forces on single grains (gravity, damping, drag, floor).
+        for (int i = lo; i < hi; ++i) {
+            contacts[i] = 0;
             if (frozen[i]) {
                 fx[i] = fy[i] = fz[i] = 0.0;
                 tx[i] = ty[i] = tz[i] = 0.0;
-                contacts[i] = 0;
                 continue;
             }
             const double mi = mass[i], ri = radius[i];
@@ -245,15 +284,6 @@ void System::compute_contact_forces() {
             // Global viscous damping (bed preparation only) on translation and rotation.
             const double vi = visc / inv_inertia[i];
             double t0 = -vi * wx[i], t1 = -vi * wy[i], t2 = -vi * wz[i];
-            int nc = 0;
-            auto add = [&](const ContactForce& cf) {
-                f0 += cf.force.x;
-                f1 += cf.force.y;
-                f2 += cf.force.z;
-                t0 += cf.torque.x;
-                t1 += cf.torque.y;
-                t2 += cf.torque.z;
-            };
 
             if (wind_on) {
                 // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
@@ -280,16 +310,34 @@ void System::compute_contact_forces() {
                     const Vec3 wr{ri * wx[i], ri * wy[i], ri * wz[i]};
                     // mobile-floor: m_eff = m_i (SI §S1.2)
                     const ContactForce cf =
-                        contact_force(nrm, overlap, vr, wr, ri, kn, kt, mu,
+                        contact_force(nrm, overlap, vr, wr, kn, kt, mu,
                                       damping_of(Restitution ? dfac * std::sqrt(mi) : mi), dt, xi);
-                    add(cf);
+                    f0 += cf.force.x;
+                    f1 += cf.force.y;
+                    f2 += cf.force.z;
+                    t0 -= ri * cf.n_x_ft.x;
+                    t1 -= ri * cf.n_x_ft.y;
+                    t2 -= ri * cf.n_x_ft.z;
                     ground_sum += cf.force.x;
-                    ++nc;
+                    contacts[i] = 1;
                 } else {
                     xi[0] = xi[1] = xi[2] = 0.0;
                 }
             }
+            fx[i] = f0;
+            fy[i] = f1;
+            fz[i] = f2;
+            tx[i] = t0;
+            ty[i] = t1;
+            tz[i] = t2;
+        }
 
+        // Pass 2: pair contacts.
+        for (int i = lo; i < hi; ++i) {
+            if (frozen[i]) continue;
+            const double ri = radius[i];
+            double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
+            int nc = 0;
             for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k) {
                 const int j = neighbors.index[k];
                 double* xi = &neighbors.history[3 * k];
@@ -309,21 +357,38 @@ void System::compute_contact_forces() {
                 const double rj = radius[j];
                 const Vec3 wr{ri * wx[i] + rj * wx[j], ri * wy[i] + rj * wy[j],
                               ri * wz[i] + rj * wz[j]};
-                const ContactForce cf = contact_force(nrm, rsum - r, vr, wr, ri, kn, kt, mu,
+                const ContactForce cf = contact_force(nrm, rsum - r, vr, wr, kn, kt, mu,
                                                       damping_of(pair_coef[k]), dt, xi);
-                add(cf);
-                if (frozen[j]) ground_sum += cf.force.x;
+                f0 += cf.force.x;
+                f1 += cf.force.y;
+                f2 += cf.force.z;
+                t0 -= ri * cf.n_x_ft.x;
+                t1 -= ri * cf.n_x_ft.y;
+                t2 -= ri * cf.n_x_ft.z;
                 ++nc;
+                if (frozen[j]) {
+                    ground_sum += cf.force.x;
+                    continue;
+                }
+                // Reaction on j (SI Eq. 6 for its torque).
+                const HaloEntry e{j, -cf.force.x, -cf.force.y, -cf.force.z, -rj * cf.n_x_ft.x,
+                                  -rj * cf.n_x_ft.y, -rj * cf.n_x_ft.z};
+                if (j >= lo && j < hi)
+                    e.apply(fx, fy, fz, tx, ty, tz, contacts.data());
+                else
+                    halo.push_back(e);
             }
-            fx[i] = f0;
-            fy[i] = f1;
-            fz[i] = f2;
-            tx[i] = t0;
-            ty[i] = t1;
-            tz[i] = t2;
-            contacts[i] = nc;
+            fx[i] += f0;
+            fy[i] += f1;
+            fz[i] += f2;
+            tx[i] += t0;
+            ty[i] += t1;
+            tz[i] += t2;
+            contacts[i] += nc;
         }
     }
+    for (int t = 0; t < max_threads; ++t)
+        for (const HaloEntry& e : halo_[t]) e.apply(fx, fy, fz, tx, ty, tz, contacts.data());
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;
     if (bin_drag) {
@@ -345,54 +410,45 @@ void System::advance(int64_t n_steps) {
     const double h = 0.5 * params.dt;
     const auto& mp = params.measure;
     for (int64_t s = 0; s < n_steps; ++s) {
-        kick(h);
-        drift();
-        ensure_neighbors();
+        kick(h, false);
+        rebuild_if_moved(drift());
         compute_forces();
-        kick(h);
         ++steps;
         time = steps * params.dt;
+        kick(h, true);  // and hop tracking on the new velocities and contacts
         if (params.wind.enabled && steps % params.wind.bed_height_period == 0) update_bed_height();
-        track_hops();
         if (steps % mp.sample_period == 0) sample_scalars();
         if (steps % mp.profile_period == 0) sample_profiles();
     }
 }
 
-void System::track_hops() {
+void System::track_hop(int i) {
     // A hop starts when a grain loses its last contact and ends when it makes
     // a new one (SI §S4). The impact velocity is the last free-flight velocity.
-    const double* x = pos.data();
-    const double* vx = vel.data();
-    const double* vz = vx + 2 * (size_t)n;
-    const double g = params.gravity;
-    const double thr = params.measure.hop_min_vz2_over_gd;
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-        if (frozen[i]) continue;
-        double* lo = &liftoff[6 * (size_t)i];  // t, u_up, v_up, x_unwrapped, u_last, v_last
-        const bool free = contacts[i] == 0;
-        if (airborne[i]) {
-            if (free) {
-                lo[4] = vx[i];
-                lo[5] = vz[i];
-                continue;
-            }
-            airborne[i] = 0;
-            const double d = 2.0 * radius[i];
-            if (lo[2] > 0.0 && lo[2] * lo[2] >= thr * g * d) {
-                const double xu = x[i] + image_x[i] * params.lx;
-                const double ev[7] = {lo[0], lo[1], lo[2], lo[4], lo[5], xu - lo[3], d};
-#pragma omp critical(hops)
-                acc.hops.insert(acc.hops.end(), ev, ev + 7);
-            }
-        } else if (free) {
-            airborne[i] = 1;
-            lo[0] = time;
-            lo[1] = lo[4] = vx[i];
-            lo[2] = lo[5] = vz[i];
-            lo[3] = x[i] + image_x[i] * params.lx;
+    const size_t n3 = (size_t)n;
+    const double vx = vel[i], vz = vel[2 * n3 + i];
+    double* lo = &liftoff[6 * (size_t)i];  // t, u_up, v_up, x_unwrapped, u_last, v_last
+    const bool free = contacts[i] == 0;
+    if (airborne[i]) {
+        if (free) {
+            lo[4] = vx;
+            lo[5] = vz;
+            return;
         }
+        airborne[i] = 0;
+        const double d = 2.0 * radius[i];
+        if (lo[2] > 0.0 && lo[2] * lo[2] >= params.measure.hop_min_vz2_over_gd * params.gravity * d) {
+            const double xu = pos[i] + image_x[i] * params.lx;
+            const double ev[7] = {lo[0], lo[1], lo[2], lo[4], lo[5], xu - lo[3], d};
+#pragma omp critical(hops)
+            acc.hops.insert(acc.hops.end(), ev, ev + 7);
+        }
+    } else if (free) {
+        airborne[i] = 1;
+        lo[0] = time;
+        lo[1] = lo[4] = vx;
+        lo[2] = lo[5] = vz;
+        lo[3] = pos[i] + image_x[i] * params.lx;
     }
 }
 
@@ -544,8 +600,7 @@ double System::kinetic_energy() const {
 }
 
 double System::potential_energy() const {
-    // Springs: 1/2 kn overlap^2 + 1/2 kt |xi|^2. Pairs are listed twice (full
-    // list), so pair terms carry a factor 1/2.
+    // Springs: 1/2 kn overlap^2 + 1/2 kt |xi|^2, each pair once (half list).
     const double kn = params.contact.kn, kt = params.contact.kt;
     const double* x = pos.data();
     const double* y = x + n;
@@ -566,8 +621,7 @@ double System::potential_energy() const {
             const double o = radius[i] + radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
             if (o <= 0) continue;
             const double* xi = &neighbors.history[3 * k];
-            const double w = frozen[j] ? 1.0 : 0.5;
-            e += w * (0.5 * kn * o * o + 0.5 * kt * (xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]));
+            e += 0.5 * kn * o * o + 0.5 * kt * (xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
         }
     }
     return e;

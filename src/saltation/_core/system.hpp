@@ -37,6 +37,23 @@ struct SystemParams {
     MeasureParams measure;
 };
 
+// A reaction force and torque owed to grain j by a pair evaluated on another
+// thread's block (see compute_contact_forces).
+struct HaloEntry {
+    int j;
+    double fx, fy, fz, tx, ty, tz;
+    void apply(double* Fx, double* Fy, double* Fz, double* Tx, double* Ty, double* Tz,
+               int32_t* contacts) const {
+        Fx[j] += fx;
+        Fy[j] += fy;
+        Fz[j] += fz;
+        Tx[j] += tx;
+        Ty[j] += ty;
+        Tz[j] += tz;
+        ++contacts[j];
+    }
+};
+
 class System {
 public:
     System(const SystemParams& p, const std::vector<double>& pos /*N x 3 row-major*/,
@@ -88,14 +105,16 @@ private:
     void compute_forces();
     template <bool Restitution>
     void compute_contact_forces();
-    void kick(double half_dt);
-    void drift();
+    void kick(double half_dt, bool track_hops);
+    double drift();  // returns the largest squared displacement since the last list build
     void ensure_neighbors();
+    void rebuild_if_moved(double max_disp2);
     void sample_scalars();
     void sample_profiles();
-    void track_hops();
+    void track_hop(int i);
     void resize_per_grain();
     std::vector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
+    std::vector<std::vector<HaloEntry>> halo_;  // per-thread reactions outside the thread's block
     double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
 };
 
