@@ -32,7 +32,7 @@ import numpy as np
 from saltation import _core
 from saltation.bed import prepare_bed
 from saltation.engine import make_system, system_params, zeta_from_restitution
-from saltation.scenario import Bed, Box, Contact, Scenario
+from saltation.scenario import Bed, Box, Scenario
 
 SMALL = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=3000))
 BIG = Scenario(box=Box(lx_dm=200, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=30000))
@@ -46,7 +46,8 @@ def lammps_gamma(scn: Scenario) -> float:
 
 def with_lammps_damping(scn: Scenario) -> Scenario:
     g = lammps_gamma(scn)
-    return scn.model_copy(update={"contact": Contact(damping="lammps", gamma_n=g, gamma_t=g)})
+    contact = scn.contact.model_copy(update={"damping": "lammps", "gamma_n": g, "gamma_t": g})
+    return scn.model_copy(update={"contact": contact})
 
 
 def time_ours(system, steps):
@@ -62,7 +63,7 @@ def export_for_lammps(pos, radii, scn, dt, folder: Path, tag: str):
     with open(data, "w") as f:
         f.write(f"saltation bed {tag}\n\n{len(radii)} atoms\n1 atom types\n\n0 {lx!r} xlo xhi\n"
                 f"0 {ly!r} ylo yhi\n0 {lz!r} zlo zhi\n\nAtoms # sphere\n\n")
-        for i, (p, r) in enumerate(zip(pos, radii)):
+        for i, (p, r) in enumerate(zip(pos.tolist(), radii.tolist())):
             f.write(f"{i + 1} 1 {2 * r!r} {scn.grains.density!r} {p[0]!r} {p[1]!r} {p[2]!r}\n")
     c = with_lammps_damping(scn).contact
     params = folder / f"{tag}.json"

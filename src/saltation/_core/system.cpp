@@ -19,6 +19,16 @@ inline int thread_id() {
     return 0;
 #endif
 }
+// The tangential history a contact evaluation may modify: the stored one, or
+// a scratch copy when the history must not advance (the set-up evaluation, as
+// LAMMPS does with shearupdate = 0).
+inline double* history_slot(double* stored, double* scratch, bool update) {
+    if (update) return stored;
+    scratch[0] = stored[0];
+    scratch[1] = stored[1];
+    scratch[2] = stored[2];
+    return scratch;
+}
 void require(bool ok, const std::string& msg) {
     if (!ok) throw std::invalid_argument(msg);
 }
@@ -52,7 +62,7 @@ System::System(const SystemParams& p, const std::vector<double>& pos_rows,
     wind.configure(params.wind, params.lx, params.ly, params.lz);
     acc.resize(std::max(1, (int)std::ceil(params.lz / params.measure.profile_dz)));
     ensure_neighbors();
-    compute_forces();
+    compute_forces(false);  // set-up forces; the history only advances with time steps
 }
 
 void System::validate() const {
@@ -207,7 +217,7 @@ double System::drift() {
 }
 
 template <bool Restitution>
-void System::compute_contact_forces() {
+void System::compute_contact_forces(bool update_history) {
     const double* x = pos.data();
     const double* y = x + n;
     const double* z = y + n;
@@ -224,7 +234,8 @@ void System::compute_contact_forces() {
     double* ty = tx + n;
     double* tz = ty + n;
     const auto& cp = params.contact;
-    const double kn = cp.kn, kt = cp.kt, mu = cp.mu, dt = params.dt;
+    const double kn = cp.kn, kt = cp.kt, mu = cp.mu;
+    const double dt = update_history ? params.dt : 0.0;  // history increment v_t dt
     const double lx = params.lx, ly = params.ly;
     const double g = params.gravity, visc = params.viscous_damping;
     const bool floor = params.floor;
@@ -303,7 +314,8 @@ void System::compute_contact_forces() {
 
             if (floor) {
                 const double overlap = ri - z[i];
-                double* xi = &floor_history[3 * (size_t)i];
+                double scratch[3];
+                double* xi = history_slot(&floor_history[3 * (size_t)i], scratch, update_history);
                 if (overlap > 0.0) {
                     const Vec3 nrm{0.0, 0.0, 1.0};
                     const Vec3 vr{vx[i], vy[i], vz[i]};
@@ -340,7 +352,8 @@ void System::compute_contact_forces() {
             int nc = 0;
             for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k) {
                 const int j = neighbors.index[k];
-                double* xi = &neighbors.history[3 * k];
+                double scratch[3];
+                double* xi = history_slot(&neighbors.history[3 * k], scratch, update_history);
                 const double dx = min_image(x[i] - x[j], lx);
                 const double dy = min_image(y[i] - y[j], ly);
                 const double dz = z[i] - z[j];
@@ -399,11 +412,11 @@ void System::compute_contact_forces() {
     }
 }
 
-void System::compute_forces() {
+void System::compute_forces(bool update_history) {
     if (params.contact.use_restitution)
-        compute_contact_forces<true>();
+        compute_contact_forces<true>(update_history);
     else
-        compute_contact_forces<false>();
+        compute_contact_forces<false>(update_history);
 }
 
 void System::advance(int64_t n_steps) {

@@ -102,9 +102,9 @@ public:
 
 private:
     void validate() const;
-    void compute_forces();
+    void compute_forces(bool update_history = true);
     template <bool Restitution>
-    void compute_contact_forces();
+    void compute_contact_forces(bool update_history);
     void kick(double half_dt, bool track_hops);
     double drift();  // returns the largest squared displacement since the last list build
     void ensure_neighbors();

@@ -1,0 +1,84 @@
+"""Cross-validation against LAMMPS (issue 5): from the same state, a settled
+layer on frozen grains hit by three grains, both codes agree over the first
+thousands of steps. Runs when LAMMPS is installed (`pip install ".[lammps]"`).
+
+saltation runs in damping = "lammps" mode (gamma_n, gamma_t in 1/s times
+m_eff); LAMMPS runs pair gran/hooke/history with `fix freeze` on the frozen
+grains (m_eff = m_i against them, SI §S1.2). The one modelling difference is
+the tangential history: saltation rotates it into the tangent plane keeping
+its magnitude (DESIGN §2.2), LAMMPS projects it; the gap this opens is
+second order in the rotation per step and, with chaos, grows with time.
+Measured (LAMMPS 22 Jul 2025, PyPI wheel): max |dx| = 0 at 200 steps and
+4e-15 d at 1000 steps (before the impacts); after two impactors have hit
+and bounced, 1.3e-6 d and 1.5e-6 m/s at 2000 steps. Tolerances: 1e-12 d
+before the impacts (rounding), 1e-5 d and 1e-5 m/s after (~8x the measured
+gap, far below a grain's displacement of ~1 d in this time).
+"""
+
+import importlib.util
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from saltation.engine import make_system, system_params, zeta_from_restitution
+from saltation.scenario import Box, Contact, Scenario
+
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("lammps") is None,
+                                reason="LAMMPS not installed (pip install '.[lammps]')")
+
+D = 200e-6
+
+
+def initial_state():
+    """Frozen hexagonal monolayer, two mobile layers resting on it, three impactors."""
+    rng = np.random.default_rng(7)
+    nx, ny = 8, 6  # hex rows: box 8 d x 6 (sqrt(3)/2) d
+    lx, ly = nx * D, ny * math.sqrt(3) / 2 * D
+    fr = [[(i + 0.5 * (j % 2) + 0.25) * D, (j + 0.5) * math.sqrt(3) / 2 * D, 0.5 * D]
+          for j in range(ny) for i in range(nx)]
+    mob = [[p[0] + 0.5 * D, p[1] + D / (2 * math.sqrt(3)), 0.5 * D + math.sqrt(2 / 3) * D + 1e-3 * D]
+           for p in fr]
+    imp = [[2 * D, 2 * D, 5 * D], [4.5 * D, 3 * D, 6 * D], [6.5 * D, 1.5 * D, 7 * D]]
+    pos = np.array(fr + mob + imp)
+    rad = np.r_[np.full(len(fr), 0.5 * D), rng.uniform(0.45, 0.5, len(mob)) * D, [0.5 * D] * 3]
+    frozen = np.r_[np.ones(len(fr), np.uint8), np.zeros(len(mob) + 3, np.uint8)]
+    vel = np.zeros_like(pos)
+    vel[-3:] = [[0.8, 0.1, -0.8], [0.6, -0.1, -0.9], [0.9, 0.0, -0.7]]
+    return pos, vel, rad, frozen, (lx, ly, 40 * D)
+
+
+def run_both(steps, tmp_path):
+    pos, vel, rad, frozen, box = initial_state()
+    gamma = 2 * zeta_from_restitution(0.9) * math.sqrt(157.0 / (2650 * math.pi / 6 * D**3 / 2))
+    scn = Scenario(box=Box(lx_dm=box[0] / D, ly_dm=box[1] / D, lz_dm=40),
+                   contact=Contact(damping="lammps", gamma_n=gamma, gamma_t=gamma))
+    p = system_params(scn)
+    s = make_system(p, pos, rad, 2650.0, frozen)
+    s.set_velocities(vel)
+    s.advance(steps)
+    state = tmp_path / "state.npz"
+    np.savez(state, positions=pos, velocities=vel, radii=rad, frozen=frozen, density=2650.0,
+             box=np.array(box), dt=p.dt, kn=157.0, kt=52.0, mu=0.3, gamma_n=gamma, gamma_t=gamma,
+             skin=p.skin)
+    env = dict(os.environ, OMP_NUM_THREADS="1",
+               LD_LIBRARY_PATH=f"{sys.prefix}/lib:" + os.environ.get("LD_LIBRARY_PATH", ""))
+    out = tmp_path / "lammps.npz"
+    subprocess.run([sys.executable, str(Path(__file__).with_name("lammps_side.py")), str(state),
+                    str(steps), str(out)], check=True, env=env)
+    l = np.load(out)
+    dx = s.positions - l["x"]
+    dx[:, :2] -= np.round(dx[:, :2] / np.array(box[:2])) * np.array(box[:2])
+    return s, np.abs(dx).max() / D, np.abs(s.velocities - l["v"]).max()
+
+
+def test_agrees_with_lammps_before_and_after_impacts(tmp_path):
+    s, dx, dv = run_both(1000, tmp_path)
+    assert dx < 1e-12 and dv < 1e-12
+    s, dx, dv = run_both(2000, tmp_path)
+    assert (s.velocities[-3:, 2] > 0).sum() >= 2  # two impactors hit the layer and bounced
+    assert dx < 1e-5 and dv < 1e-5
