@@ -71,17 +71,20 @@ def summarize(paths, out):
     import matplotlib.pyplot as plt
     import xarray as xr
     from saltation import law
+    from saltation.measure import block_average, steady_onset
     rows = []
     for p in paths:
         with xr.open_dataset(p, engine="h5netcdf") as ds:
             scn = json.loads(ds.attrs["scenario"])
             u = scn["wind"]["ustar"]
             e = scn["contact"]["restitution"]
+            # summary recomputed from the series with the current analysis
+            onset = steady_onset(ds.time.values, ds.Q.values)
+            q, q_err = block_average(ds.Q.values[ds.time.values >= onset])
             rows.append({"restitution": e, "ustar": u, "shields": float(law.shields(u)),
-                         "Q": float(ds.Q_mean), "Q_err": float(ds.Q_err),
-                         "Q_hat": float(law.q_hat(float(ds.Q_mean))),
-                         "Q_hat_err": float(law.q_hat(float(ds.Q_err))),
-                         "delta_s_dm": float(ds.delta_s) / 2e-4, "steady_onset": float(ds.steady_onset),
+                         "Q": q, "Q_err": q_err, "Q_hat": float(law.q_hat(q)),
+                         "Q_hat_err": float(law.q_hat(q_err)),
+                         "delta_s_dm": float(ds.delta_s) / 2e-4, "steady_onset": onset,
                          "wall_time_s": float(ds.attrs["wall_time_s"])})
     with open(out / "fully_erodible.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -12,21 +12,28 @@ import numpy as np
 G = 9.81
 
 
-def steady_onset(t: np.ndarray, q: np.ndarray, *, tolerance: float = 0.1, window: float = 0.2) -> float:
+def steady_onset(t: np.ndarray, q: np.ndarray, *, tolerance: float = 0.1, window: float = 0.2,
+                 min_onset: float = 0.25) -> float:
     """Time (s) after which the running mean of Q over `window` stays within
-    `tolerance` (relative) of the mean of the last half of the run."""
+    max(tolerance |ref|, 3 sigma) of ref, the mean of the last half of the run
+    (taken as steady); sigma is the spread of the running mean over that last
+    half, so that small boxes with large fluctuations are judged fairly.
+    Never earlier than min_onset (s) after the start: the injected grains'
+    own momentum can make Q look steady before the bed has responded."""
     t, q = np.asarray(t), np.asarray(q)
     if len(t) < 4:
         return float(t[0]) if len(t) else math.nan
-    ref = np.mean(q[len(q) // 2:])
+    half = len(q) // 2
+    ref = np.mean(q[half:])
     dt = t[1] - t[0]
-    w = max(1, int(round(window / dt)))
+    w = max(1, min(int(round(window / dt)), half))
     run = np.convolve(q, np.ones(w) / w, mode="valid")  # run[i] averages q[i:i+w]
-    bad = np.abs(run - ref) > tolerance * abs(ref) if ref != 0 else np.ones_like(run, bool)
+    spread = np.std(run[half:]) if len(run) > half + 1 else 0.0
+    bad = np.abs(run - ref) > max(tolerance * abs(ref), 3 * spread)
     idx = np.nonzero(bad)[0]
     i0 = 0 if len(idx) == 0 else idx[-1] + 1
-    i0 = min(i0, len(q) // 2)  # the last half is steady by construction of ref
-    return float(t[i0])
+    i_min = int(np.searchsorted(t, t[0] + min_onset))
+    return float(t[min(max(i0, i_min), half)])
 
 
 def block_average(x: np.ndarray, n_blocks: int = 10) -> tuple[float, float]:
