@@ -74,7 +74,7 @@ def export_for_lammps(pos, radii, scn, dt, folder: Path, tag: str):
 
 def time_lammps(python, ranks, data, params, steps):
     env = dict(os.environ)
-    libdir = str(Path(python).resolve().parent.parent / "lib")
+    libdir = str(Path(python).parent.parent / "lib")  # the venv's lib (mpich from PyPI)
     env["LD_LIBRARY_PATH"] = libdir + ":" + env.get("LD_LIBRARY_PATH", "")
     env["OMP_NUM_THREADS"] = "1"
     mpiexec = Path(python).parent / "mpiexec"
