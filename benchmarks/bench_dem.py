@@ -17,11 +17,9 @@ Prints a Markdown table and writes it with machine details to --out.
 """
 
 import argparse
-import json
 import math
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -29,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from saltation import _core
+from saltation import _core, lammps_peer
 from saltation.bed import prepare_bed
 from saltation.engine import make_system, system_params, zeta_from_restitution
 from saltation.scenario import Bed, Box, Scenario
@@ -58,31 +56,15 @@ def time_ours(system, steps):
 
 
 def export_for_lammps(pos, radii, scn, dt, folder: Path, tag: str):
-    lx, ly, lz = scn.lengths()
-    data = folder / f"{tag}.data"
-    with open(data, "w") as f:
-        f.write(f"saltation bed {tag}\n\n{len(radii)} atoms\n1 atom types\n\n0 {lx!r} xlo xhi\n"
-                f"0 {ly!r} ylo yhi\n0 {lz!r} zlo zhi\n\nAtoms # sphere\n\n")
-        for i, (p, r) in enumerate(zip(pos.tolist(), radii.tolist())):
-            f.write(f"{i + 1} 1 {2 * r!r} {scn.grains.density!r} {p[0]!r} {p[1]!r} {p[2]!r}\n")
     c = with_lammps_damping(scn).contact
-    params = folder / f"{tag}.json"
-    params.write_text(json.dumps({"dt": dt, "kn": c.kn, "kt": c.kt, "mu": c.mu, "gamma_n": c.gamma_n,
-                                  "gamma_t": c.gamma_t, "skin": scn.run.skin_dm * scn.d_m}))
-    return data, params
+    params = {"dt": dt, "kn": c.kn, "kt": c.kt, "mu": c.mu, "gamma_n": c.gamma_n,
+              "gamma_t": c.gamma_t, "skin": scn.run.skin_dm * scn.d_m, "floor": True}
+    return lammps_peer.write_inputs(folder, tag, pos, radii, scn.grains.density, scn.lengths(), params)
 
 
 def time_lammps(python, ranks, data, params, steps):
-    env = dict(os.environ)
-    libdir = str(Path(python).parent.parent / "lib")  # the venv's lib (mpich from PyPI)
-    env["LD_LIBRARY_PATH"] = libdir + ":" + env.get("LD_LIBRARY_PATH", "")
-    env["OMP_NUM_THREADS"] = "1"
-    mpiexec = Path(python).parent / "mpiexec"
-    cmd = [str(mpiexec), "-n", str(ranks), python, str(Path(__file__).parent / "lammps_peer.py"),
-           str(data), str(params), str(steps)]
-    out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout
-    _, wall, st, natoms = next(l for l in out.splitlines() if l.startswith("seconds")).split()
-    return float(wall) / int(st) / int(natoms)
+    r = lammps_peer.run(data, params, steps, data.with_suffix(".out.npz"), ranks=ranks, python=python)
+    return float(r["wall"]) / int(r["steps"]) / int(r["natoms"])
 
 
 def main():

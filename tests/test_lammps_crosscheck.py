@@ -17,14 +17,11 @@ gap, far below a grain's displacement of ~1 d in this time).
 
 import importlib.util
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from saltation import lammps_peer
 from saltation.engine import make_system, system_params, zeta_from_restitution
 from saltation.scenario import Box, Contact, Scenario
 
@@ -61,19 +58,14 @@ def run_both(steps, tmp_path):
     s = make_system(p, pos, rad, 2650.0, frozen)
     s.set_velocities(vel)
     s.advance(steps)
-    state = tmp_path / "state.npz"
-    np.savez(state, positions=pos, velocities=vel, radii=rad, frozen=frozen, density=2650.0,
-             box=np.array(box), dt=p.dt, kn=157.0, kt=52.0, mu=0.3, gamma_n=gamma, gamma_t=gamma,
-             skin=p.skin)
-    env = dict(os.environ, OMP_NUM_THREADS="1",
-               LD_LIBRARY_PATH=f"{sys.prefix}/lib:" + os.environ.get("LD_LIBRARY_PATH", ""))
-    out = tmp_path / "lammps.npz"
-    subprocess.run([sys.executable, str(Path(__file__).with_name("lammps_side.py")), str(state),
-                    str(steps), str(out)], check=True, env=env)
-    l = np.load(out)
-    dx = s.positions - l["x"]
+    params = {"dt": p.dt, "kn": 157.0, "kt": 52.0, "mu": 0.3, "gamma_n": gamma, "gamma_t": gamma,
+              "skin": p.skin, "floor": False}  # no grain reaches the floor here
+    data, pfile = lammps_peer.write_inputs(tmp_path, "state", pos, rad, 2650.0, box, params,
+                                           velocities=vel, frozen=frozen)
+    lmp = lammps_peer.run(data, pfile, steps, tmp_path / "lammps.npz")
+    dx = s.positions - lmp["x"]
     dx[:, :2] -= np.round(dx[:, :2] / np.array(box[:2])) * np.array(box[:2])
-    return s, np.abs(dx).max() / D, np.abs(s.velocities - l["v"]).max()
+    return s, np.abs(dx).max() / D, np.abs(s.velocities - lmp["v"]).max()
 
 
 def test_agrees_with_lammps_before_and_after_impacts(tmp_path):
