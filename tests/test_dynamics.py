@@ -93,7 +93,7 @@ def test_grain_rests_on_frozen_bed():
 
 def test_momentum_conserved_isolated_periodic():
     """No floor, no gravity: total linear momentum is conserved to rounding
-    (the full neighbour list applies Newton's third law bit for bit)."""
+    (each pair is evaluated once and its reaction is the exact negative)."""
     rng = np.random.default_rng(2)
     L = 10 * D_M
     p = params(L, L, 400 * D_M, floor=False, dt=DT)

@@ -145,21 +145,6 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     ++builds;
 }
 
-double NeighborList::max_displacement2(int n, const double* pos, const uint8_t* frozen,
-                                       const Box& box) const {
-    if ((int64_t)ref_pos.size() != 3 * (int64_t)n) return INFINITY;
-    double m = 0.0;
-#pragma omp parallel for schedule(static) reduction(max : m)
-    for (int i = 0; i < n; ++i) {
-        if (frozen[i]) continue;
-        const double dx = min_image(pos[i] - ref_pos[i], box.lx);
-        const double dy = min_image(pos[n + i] - ref_pos[n + i], box.ly);
-        const double dz = pos[2 * n + i] - ref_pos[2 * n + i];
-        m = std::max(m, dx * dx + dy * dy + dz * dz);
-    }
-    return m;
-}
-
 size_t NeighborList::memory_bytes() const {
     return start.capacity() * sizeof(int64_t) + index.capacity() * sizeof(int32_t) +
            history.capacity() * sizeof(double) + pair_coef.capacity() * sizeof(double) + ref_pos.capacity() * sizeof(double) +

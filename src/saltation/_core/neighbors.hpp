@@ -45,10 +45,6 @@ public:
     void build(int n, const double* pos, const double* radius, const uint8_t* frozen,
                const Box& box, double skin);
 
-    // Largest squared displacement of a mobile grain since the last build.
-    double max_displacement2(int n, const double* pos, const uint8_t* frozen,
-                             const Box& box) const;
-
     size_t memory_bytes() const;
 
 private:

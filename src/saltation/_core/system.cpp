@@ -129,8 +129,9 @@ double System::contact_time_lightest_pair() const {
 }
 
 void System::ensure_neighbors() {
-    const Box box{params.lx, params.ly, params.lz};
-    rebuild_if_moved(neighbors.max_displacement2(n, pos.data(), frozen.data(), box));
+    // Lists are only invalidated wholesale (construction, new grains, new
+    // positions: ref_pos cleared); during steps drift() measures the motion.
+    rebuild_if_moved(neighbors.ref_pos.size() == 3 * (size_t)n ? 0.0 : INFINITY);
 }
 
 void System::rebuild_if_moved(double max_disp2) {
