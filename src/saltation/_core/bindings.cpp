@@ -239,7 +239,8 @@ NB_MODULE(_core, m) {
             d["image_x"] = new_array(s.image_x.data(), {(size_t)s.n});
             d["nl_start"] = new_array(s.neighbors.start.data(), {s.neighbors.start.size()});
             d["nl_index"] = new_array(s.neighbors.index.data(), {s.neighbors.index.size()});
-            d["nl_history"] = new_array(s.neighbors.history.data(), {s.neighbors.history.size()});
+            const std::vector<double> rows = s.neighbors.history_rows();
+            d["nl_history"] = new_array(rows.data(), {rows.size()});
             d["nl_ref_pos"] = new_array(s.neighbors.ref_pos.data(), {s.neighbors.ref_pos.size()});
             d["time_steps"] = s.steps;
             d["h0"] = s.wind.h0;
@@ -263,13 +264,16 @@ NB_MODULE(_core, m) {
             assign(s.image_x, image_x, (size_t)s.n, "image_x");
             assign(s.neighbors.start, nl_start, (size_t)s.n + 1, "nl_start");
             assign(s.neighbors.index, nl_index, (size_t)s.neighbors.start.back(), "nl_index");
-            assign(s.neighbors.history, nl_history, 3 * s.neighbors.index.size(), "nl_history");
+            std::vector<double> rows;
+            assign(rows, nl_history, 3 * s.neighbors.index.size(), "nl_history");
+            s.neighbors.set_history_rows(rows.data());
             assign(s.neighbors.ref_pos, nl_ref_pos, n3, "nl_ref_pos");
             s.steps = steps;
             s.time = steps * s.params.dt;
             s.wind.h0 = h0;
             s.wind.ground_height = ground_height;
             s.wind.reset_profile();
+            s.neighbors.index_pairs(s.n, s.frozen.data());
             s.fill_pair_coefficients();
         });
 }

@@ -7,6 +7,16 @@
 // exact negative of the force on i, so Newton's third law holds to the bit.
 #pragma once
 #include <cmath>
+#include <cstdint>
+#include <cstring>
+
+// Small functions the vectorised pair kernel must inline (pair_kernel.cpp is
+// compiled for several instruction sets; a call would stop vectorisation).
+#if defined(__GNUC__)
+#define SALTATION_INLINE inline __attribute__((always_inline))
+#else
+#define SALTATION_INLINE inline
+#endif
 
 namespace saltation {
 
@@ -14,10 +24,25 @@ struct Vec3 {
     double x, y, z;
 };
 
-inline Vec3 cross(const Vec3& a, const Vec3& b) {
+SALTATION_INLINE Vec3 cross(const Vec3& a, const Vec3& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-inline double dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+// 1/sqrt(x) for a positive normal double, to within about 1 ulp: the
+// bit-level seed (relative error < 3.5 %) refined by four Newton steps
+// (error 3.5e-2 -> 1.8e-3 -> 5e-6 -> 4e-11 -> rounding). Unlike 1/std::sqrt it
+// needs no divider, so a vector of lanes costs a few multiply-adds.
+SALTATION_INLINE double rsqrt(double x) {
+    uint64_t bits;
+    std::memcpy(&bits, &x, sizeof bits);
+    bits = 0x5FE6EB50C7B537A9ULL - (bits >> 1);
+    double y;
+    std::memcpy(&y, &bits, sizeof y);
+    const double hx = 0.5 * x;
+    for (int step = 0; step < 4; ++step) y *= 1.5 - hx * y * y;
+    return y;
+}
+
+SALTATION_INLINE double dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
 // Per-pair damping coefficients c (kg/s): the force is -c v.
 struct Damping {
@@ -28,66 +53,54 @@ struct Damping {
 struct ContactForce {
     Vec3 force;    // total contact force on i (N); -force acts on j
     Vec3 n_x_ft;   // n x F_t (N); the torque on i is -R_i n x F_t, on j -R_j n x F_t (SI Eq. 6)
+    Vec3 xi;       // the updated tangential history (m)
 };
 
 // n: unit normal from j to i; overlap > 0 (m); vr = v_i - v_j (m/s);
 // wr = R_i w_i + R_j w_j (m/s, vector);
-// xi: tangential displacement history (m), updated in place.
-inline ContactForce contact_force(const Vec3& n, double overlap, const Vec3& vr, const Vec3& wr,
+// xi: tangential displacement history (m) before this evaluation.
+//
+// Written without branches (every condition is a select), so that the pair
+// kernel's loop over contacts vectorises (pair_kernel.cpp); the floor contact
+// uses the same function on one grain at a time.
+SALTATION_INLINE ContactForce contact_force(const Vec3& n, double overlap, const Vec3& vr, const Vec3& wr,
                                   double kn, double kt, double mu,
-                                  const Damping& c, double dt, double* xi) {
+                                  const Damping& c, double dt, const Vec3& xi0) {
     // SI Eq. 3: normal spring-dashpot on the normal relative velocity.
     const double vnn = dot(vr, n);
-    const Vec3 vn{vnn * n.x, vnn * n.y, vnn * n.z};
     const double fn_mag = kn * overlap - c.cn * vnn;
-    const Vec3 fn{fn_mag * n.x, fn_mag * n.y, fn_mag * n.z};
 
     // Relative tangential velocity at the contact point, rotation included:
     // v_t = v_ij - v_n - (R_i w_i + R_j w_j) x n.
     const Vec3 wxn = cross(wr, n);
-    const Vec3 vt{vr.x - vn.x - wxn.x, vr.y - vn.y - wxn.y, vr.z - vn.z - wxn.z};
+    const Vec3 vt{vr.x - vnn * n.x - wxn.x, vr.y - vnn * n.y - wxn.y, vr.z - vnn * n.z - wxn.z};
 
     // Keep the stored displacement in the current tangent plane: remove its
-    // normal part and restore its magnitude (a rotation, DESIGN §2.2). The
-    // rescale factor is 1/sqrt(1 - q), q = (xi.n)^2/|xi|^2; for q < 1e-4 its
-    // series to q^3 is exact to rounding (next term < 3e-17) and avoids a sqrt.
-    const double xi_mag2 = xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2];
-    if (xi_mag2 > 0.0) {
-        const double xin = xi[0] * n.x + xi[1] * n.y + xi[2] * n.z;
-        const double px = xi[0] - xin * n.x, py = xi[1] - xin * n.y, pz = xi[2] - xin * n.z;
-        const double q = xin * xin / xi_mag2;
-        double s;
-        if (q < 1e-4)
-            s = 1.0 + q * (0.5 + q * (0.375 + q * 0.3125));
-        else if (q < 1.0)
-            s = 1.0 / std::sqrt(1.0 - q);
-        else
-            s = 0.0;  // history parallel to the normal: no tangential part left
-        xi[0] = px * s;
-        xi[1] = py * s;
-        xi[2] = pz * s;
-    }
-    xi[0] += vt.x * dt;
-    xi[1] += vt.y * dt;
-    xi[2] += vt.z * dt;
+    // normal part p = xi - (xi.n) n and restore its magnitude (a rotation,
+    // DESIGN §2.2): xi <- p |xi| / |p| = p |xi|^2 / sqrt(|xi|^2 |p|^2). A history
+    // parallel to the normal (|p| = 0), or none, leaves no tangential part.
+    const double xin = dot(xi0, n);
+    const Vec3 p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
+    const double xi2 = dot(xi0, xi0), pp = dot(p, p);
+    const double s = pp > 0.0 ? xi2 * rsqrt(xi2 * pp) : 0.0;
+    const Vec3 xi{p.x * s + vt.x * dt, p.y * s + vt.y * dt, p.z * s + vt.z * dt};
 
     // SI Eq. 4 (LAMMPS form): F_t = -k_t xi - c_t v_t, capped at mu |F_n|.
-    Vec3 ft{-kt * xi[0] - c.ct * vt.x, -kt * xi[1] - c.ct * vt.y, -kt * xi[2] - c.ct * vt.z};
-    const double ft_mag2 = dot(ft, ft);
+    Vec3 ft{-kt * xi.x - c.ct * vt.x, -kt * xi.y - c.ct * vt.y, -kt * xi.z - c.ct * vt.z};
+    const double ft2 = dot(ft, ft);
     const double ft_max = mu * std::fabs(fn_mag);
-    if (ft_mag2 > ft_max * ft_max) {
-        {
-            const double s = ft_max / std::sqrt(ft_mag2);
-            ft = {ft.x * s, ft.y * s, ft.z * s};
-            // Reset the history to match the capped force (Coulomb sliding).
-            const double inv_kt = 1.0 / kt;
-            xi[0] = -(ft.x + c.ct * vt.x) * inv_kt;
-            xi[1] = -(ft.y + c.ct * vt.y) * inv_kt;
-            xi[2] = -(ft.z + c.ct * vt.z) * inv_kt;
-        }
-    }
+    const bool sliding = ft2 > ft_max * ft_max;
+    const double cap = sliding ? ft_max * rsqrt(ft2) : 1.0;
+    ft = {ft.x * cap, ft.y * cap, ft.z * cap};
+    // Coulomb sliding: reset the history to match the capped force.
+    const double inv_kt = kt > 0.0 ? 1.0 / kt : 0.0;
+    const Vec3 xi_slide{-(ft.x + c.ct * vt.x) * inv_kt, -(ft.y + c.ct * vt.y) * inv_kt,
+                        -(ft.z + c.ct * vt.z) * inv_kt};
 
-    return {{fn.x + ft.x, fn.y + ft.y, fn.z + ft.z}, cross(n, ft)};
+    return {{fn_mag * n.x + ft.x, fn_mag * n.y + ft.y, fn_mag * n.z + ft.z},
+            cross(n, ft),
+            {sliding ? xi_slide.x : xi.x, sliding ? xi_slide.y : xi.y,
+             sliding ? xi_slide.z : xi.z}};
 }
 
 }  // namespace saltation

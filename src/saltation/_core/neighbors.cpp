@@ -119,8 +119,9 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         start[i + 1] = c;
     }
     for (int i = 0; i < n; ++i) start[i + 1] += start[i];
-    index.resize(start[n]);
-    history.assign(3 * start[n], 0.0);
+    const int64_t e = start[n], e_old = (int64_t)old_index_.size();
+    index.resize(e);
+    history.assign(3 * e, 0.0);
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) {
         if (frozen[i]) continue;
@@ -130,9 +131,8 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             if (i < old_n) {
                 for (int64_t o = old_start_[i]; o < old_start_[i + 1]; ++o) {
                     if (old_index_[o] == j) {
-                        history[3 * k] = old_history_[3 * o];
-                        history[3 * k + 1] = old_history_[3 * o + 1];
-                        history[3 * k + 2] = old_history_[3 * o + 2];
+                        for (int c = 0; c < 3; ++c)
+                            history[c * e + k] = old_history_[c * e_old + o];
                         break;
                     }
                 }
@@ -142,12 +142,48 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     }
 
     ref_pos.assign(pos, pos + 3 * (size_t)n);
+    index_pairs(n, frozen);
     ++builds;
+}
+
+void NeighborList::index_pairs(int n, const uint8_t* frozen) {
+    const int64_t e = entries();
+    owner.resize(e);
+    to_frozen.resize(e);
+    rev_start.assign(n + 1, 0);
+    for (int i = 0; i < n; ++i)
+        for (int64_t k = start[i]; k < start[i + 1]; ++k) {
+            owner[k] = i;
+            to_frozen[k] = frozen[index[k]];
+            if (!to_frozen[k]) ++rev_start[index[k] + 1];
+        }
+    for (int i = 0; i < n; ++i) rev_start[i + 1] += rev_start[i];
+    rev_entry.resize(rev_start[n]);
+    std::vector<int64_t> fill(rev_start.begin(), rev_start.end() - 1);
+    for (int64_t k = 0; k < e; ++k)
+        if (!to_frozen[k]) rev_entry[fill[index[k]]++] = (int32_t)k;
+}
+
+std::vector<double> NeighborList::history_rows() const {
+    const int64_t e = entries();
+    std::vector<double> rows(3 * e);
+    for (int64_t k = 0; k < e; ++k)
+        for (int c = 0; c < 3; ++c) rows[3 * k + c] = history[c * e + k];
+    return rows;
+}
+
+void NeighborList::set_history_rows(const double* rows) {
+    const int64_t e = entries();
+    history.resize(3 * e);
+    for (int64_t k = 0; k < e; ++k)
+        for (int c = 0; c < 3; ++c) history[c * e + k] = rows[3 * k + c];
 }
 
 size_t NeighborList::memory_bytes() const {
     return start.capacity() * sizeof(int64_t) + index.capacity() * sizeof(int32_t) +
-           history.capacity() * sizeof(double) + pair_coef.capacity() * sizeof(double) + ref_pos.capacity() * sizeof(double) +
+           (history.capacity() + pair_coef.capacity() + ref_pos.capacity()) * sizeof(double) +
+           (owner.capacity() + rev_entry.capacity()) * sizeof(int32_t) + to_frozen.capacity() +
+           rev_start.capacity() * sizeof(int64_t) +
            cell_of_.capacity() * sizeof(int64_t) +
            (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +
            old_start_.capacity() * sizeof(int64_t) + old_index_.capacity() * sizeof(int32_t) +

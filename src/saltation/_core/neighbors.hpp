@@ -13,6 +13,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "contact.hpp"  // SALTATION_INLINE
+
 namespace saltation {
 
 struct Box {
@@ -20,7 +22,7 @@ struct Box {
 };
 
 // Minimum-image separation along a periodic axis (antisymmetric in the sign of d).
-inline double min_image(double d, double length) {
+SALTATION_INLINE double min_image(double d, double length) {
     const double half = 0.5 * length;
     if (d > half) return d - length;
     if (d < -half) return d + length;
@@ -32,7 +34,8 @@ public:
     // CSR list: neighbours of grain i are index[start[i] .. start[i+1]).
     std::vector<int64_t> start;
     std::vector<int32_t> index;
-    // Tangential history per list entry (3 doubles), carried across rebuilds.
+    // Tangential history per list entry, carried across rebuilds; three blocks
+    // (x, y, z) of entries() values each, so the pair kernel reads it contiguously.
     std::vector<double> history;
     // Per-entry pair coefficient filled by the owner after each build (System:
     // the normal damping c_n in restitution mode, m_eff in LAMMPS mode).
@@ -40,6 +43,20 @@ public:
     // Positions at the last build (SoA, 3N), for the skin criterion.
     std::vector<double> ref_pos;
     int64_t builds = 0;
+    // Derived from start and index by index_pairs(): the grain owning each
+    // entry, whether its partner is frozen, and the reverse list (for each
+    // mobile grain j, the entries k with index[k] == j, in increasing k).
+    std::vector<int32_t> owner;
+    std::vector<uint8_t> to_frozen;
+    std::vector<int64_t> rev_start;
+    std::vector<int32_t> rev_entry;
+
+    int64_t entries() const { return (int64_t)index.size(); }
+    // Fill owner, to_frozen and the reverse list (after a build or a state load).
+    void index_pairs(int n, const uint8_t* frozen);
+    // History as one row of 3 values per entry (the saved-state layout), and back.
+    std::vector<double> history_rows() const;
+    void set_history_rows(const double* rows);
 
     // Build from SoA positions pos (x block, y block, z block of n each).
     void build(int n, const double* pos, const double* radius, const uint8_t* frozen,

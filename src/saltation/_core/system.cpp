@@ -19,16 +19,6 @@ inline int thread_id() {
     return 0;
 #endif
 }
-// The tangential history a contact evaluation may modify: the stored one, or
-// a scratch copy when the history must not advance (the set-up evaluation, as
-// LAMMPS does with shearupdate = 0).
-inline double* history_slot(double* stored, double* scratch, bool update) {
-    if (update) return stored;
-    scratch[0] = stored[0];
-    scratch[1] = stored[1];
-    scratch[2] = stored[2];
-    return scratch;
-}
 void require(bool ok, const std::string& msg) {
     if (!ok) throw std::invalid_argument(msg);
 }
@@ -217,8 +207,7 @@ double System::drift() {
     return m;
 }
 
-template <bool Restitution>
-void System::compute_contact_forces(bool update_history) {
+void System::compute_forces(bool update_history) {
     const double* x = pos.data();
     const double* y = x + n;
     const double* z = y + n;
@@ -235,36 +224,37 @@ void System::compute_contact_forces(bool update_history) {
     double* ty = tx + n;
     double* tz = ty + n;
     const auto& cp = params.contact;
-    const double kn = cp.kn, kt = cp.kt, mu = cp.mu;
+    const bool rest = cp.use_restitution;
+    // Damping of a contact from its coefficient (see fill_pair_coefficients).
+    const double cn_scale = rest ? 1.0 : cp.gamma_n, ct_scale = rest ? 1.0 : cp.gamma_t;
     const double dt = update_history ? params.dt : 0.0;  // history increment v_t dt
-    const double lx = params.lx, ly = params.ly;
     const double g = params.gravity, visc = params.viscous_damping;
     const bool floor = params.floor;
-    const double dfac = damping_factor_;
-    // Damping of a contact from its pair coefficient (see fill_pair_coefficients).
-    auto damping_of = [&](double coef) -> Damping {
-        if (Restitution) return {coef, coef};
-        return {cp.gamma_n * coef, cp.gamma_t * coef};
-    };
-    const double* pair_coef = neighbors.pair_coef.data();
+
+    const int64_t e = neighbors.entries();
+    pair_out_.resize(6 * (size_t)e);
+    touching_.resize(e);
+    // The set-up evaluation must not advance the history (as LAMMPS, shearupdate = 0).
+    if (!update_history) history_scratch_.resize(3 * (size_t)e);
+    const PairKernelArgs pk{x, y, z, vx, vy, vz, wx, wy, wz, radius.data(),
+                            neighbors.owner.data(), neighbors.index.data(),
+                            neighbors.pair_coef.data(), e,
+                            params.lx, params.ly, cp.kn, cp.kt, cp.mu, cn_scale, ct_scale, dt,
+                            neighbors.history.data(),
+                            update_history ? neighbors.history.data() : history_scratch_.data(),
+                            pair_out_.data(), touching_.data()};
+    const double* pf = pair_out_.data();
+    const int32_t* touching = touching_.data();
+    const int64_t* own = neighbors.start.data();
+    const int64_t* rev = neighbors.rev_start.data();
+    const int32_t* rev_entry = neighbors.rev_entry.data();
+    const uint8_t* to_frozen = neighbors.to_frozen.data();
 
     const bool wind_on = params.wind.enabled;
     const int hist_cells = wind.cells();
     const int fb = params.wind.feedback_period;
     const bool bin_drag = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
     double drag_sum = 0.0, ground_sum = 0.0;
-
-    // Half list: each pair is evaluated once, by the thread that owns i. Each
-    // thread owns a contiguous block of grains; the reaction on j goes straight
-    // into the arrays when j is in the block, otherwise into the thread's halo,
-    // applied after the loop in thread order. No atomics, and a summation order
-    // fixed for a given thread count.
-#ifdef _OPENMP
-    const int max_threads = omp_get_max_threads();
-#else
-    const int max_threads = 1;
-#endif
-    if ((int)halo_.size() < max_threads) halo_.resize(max_threads);
 
 #pragma omp parallel reduction(+ : drag_sum, ground_sum)
     {
@@ -274,21 +264,23 @@ void System::compute_contact_forces(bool update_history) {
 #else
         const int nth = 1;
 #endif
+        // Phase 1: every list entry (pair_kernel.hpp), split evenly between threads.
+        pair_forces(pk, e * tid / nth, e * (tid + 1) / nth);
+#pragma omp barrier
+        // Phase 2: each grain's own forces (gravity, damping, drag, floor) plus
+        // the sum over its entries: +F on the owner, -F on the partner (Newton
+        // III); the torque on either is -R n x F_t (SI Eq. 6).
         const int lo = (int)((int64_t)n * tid / nth), hi = (int)((int64_t)n * (tid + 1) / nth);
-        std::vector<HaloEntry>& halo = halo_[tid];
-        halo.clear();
         double* hist = nullptr;
         if (bin_drag) {
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
             std::fill(hist, hist + hist_cells, 0.0);
         }
-
-        // Pass 1: forces on single grains (gravity, damping, drag, floor).
         for (int i = lo; i < hi; ++i) {
-            contacts[i] = 0;
             if (frozen[i]) {
                 fx[i] = fy[i] = fz[i] = 0.0;
                 tx[i] = ty[i] = tz[i] = 0.0;
+                contacts[i] = 0;
                 continue;
             }
             const double mi = mass[i], ri = radius[i];
@@ -296,6 +288,7 @@ void System::compute_contact_forces(bool update_history) {
             // Global viscous damping (bed preparation only) on translation and rotation.
             const double vi = visc / inv_inertia[i];
             double t0 = -vi * wx[i], t1 = -vi * wy[i], t2 = -vi * wz[i];
+            int nc = 0;
 
             if (wind_on) {
                 // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
@@ -314,17 +307,16 @@ void System::compute_contact_forces(bool update_history) {
             }
 
             if (floor) {
+                double* xs = &floor_history[3 * (size_t)i];
                 const double overlap = ri - z[i];
-                double scratch[3];
-                double* xi = history_slot(&floor_history[3 * (size_t)i], scratch, update_history);
                 if (overlap > 0.0) {
-                    const Vec3 nrm{0.0, 0.0, 1.0};
-                    const Vec3 vr{vx[i], vy[i], vz[i]};
-                    const Vec3 wr{ri * wx[i], ri * wy[i], ri * wz[i]};
                     // mobile-floor: m_eff = m_i (SI §S1.2)
-                    const ContactForce cf =
-                        contact_force(nrm, overlap, vr, wr, kn, kt, mu,
-                                      damping_of(Restitution ? dfac * std::sqrt(mi) : mi), dt, xi);
+                    const double coef = rest ? damping_factor_ * std::sqrt(mi) : mi;
+                    const ContactForce cf = contact_force(
+                        {0.0, 0.0, 1.0}, overlap, {vx[i], vy[i], vz[i]},
+                        {ri * wx[i], ri * wy[i], ri * wz[i]}, cp.kn, cp.kt, cp.mu,
+                        {cn_scale * coef, ct_scale * coef}, dt, {xs[0], xs[1], xs[2]});
+                    if (update_history) xs[0] = cf.xi.x, xs[1] = cf.xi.y, xs[2] = cf.xi.z;
                     f0 += cf.force.x;
                     f1 += cf.force.y;
                     f2 += cf.force.z;
@@ -332,77 +324,42 @@ void System::compute_contact_forces(bool update_history) {
                     t1 -= ri * cf.n_x_ft.y;
                     t2 -= ri * cf.n_x_ft.z;
                     ground_sum += cf.force.x;
-                    contacts[i] = 1;
-                } else {
-                    xi[0] = xi[1] = xi[2] = 0.0;
+                    nc = 1;
+                } else if (update_history) {
+                    xs[0] = xs[1] = xs[2] = 0.0;
                 }
+            }
+
+            double n0 = 0.0, n1 = 0.0, n2 = 0.0;
+            for (int64_t k = own[i]; k < own[i + 1]; ++k) {
+                f0 += pf[k];
+                f1 += pf[e + k];
+                f2 += pf[2 * e + k];
+                n0 += pf[3 * e + k];
+                n1 += pf[4 * e + k];
+                n2 += pf[5 * e + k];
+                nc += touching[k];
+                if (to_frozen[k]) ground_sum += pf[k];
+            }
+            for (int64_t m = rev[i]; m < rev[i + 1]; ++m) {
+                const int64_t k = rev_entry[m];
+                f0 -= pf[k];
+                f1 -= pf[e + k];
+                f2 -= pf[2 * e + k];
+                n0 += pf[3 * e + k];
+                n1 += pf[4 * e + k];
+                n2 += pf[5 * e + k];
+                nc += touching[k];
             }
             fx[i] = f0;
             fy[i] = f1;
             fz[i] = f2;
-            tx[i] = t0;
-            ty[i] = t1;
-            tz[i] = t2;
-        }
-
-        // Pass 2: pair contacts.
-        for (int i = lo; i < hi; ++i) {
-            if (frozen[i]) continue;
-            const double ri = radius[i];
-            double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
-            int nc = 0;
-            for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k) {
-                const int j = neighbors.index[k];
-                double scratch[3];
-                double* xi = history_slot(&neighbors.history[3 * k], scratch, update_history);
-                const double dx = min_image(x[i] - x[j], lx);
-                const double dy = min_image(y[i] - y[j], ly);
-                const double dz = z[i] - z[j];
-                const double r2 = dx * dx + dy * dy + dz * dz;
-                const double rsum = ri + radius[j];
-                if (r2 >= rsum * rsum) {
-                    xi[0] = xi[1] = xi[2] = 0.0;
-                    continue;
-                }
-                const double r = std::sqrt(r2);
-                const double rinv = 1.0 / r;
-                const Vec3 nrm{dx * rinv, dy * rinv, dz * rinv};
-                const Vec3 vr{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
-                const double rj = radius[j];
-                const Vec3 wr{ri * wx[i] + rj * wx[j], ri * wy[i] + rj * wy[j],
-                              ri * wz[i] + rj * wz[j]};
-                const ContactForce cf = contact_force(nrm, rsum - r, vr, wr, kn, kt, mu,
-                                                      damping_of(pair_coef[k]), dt, xi);
-                f0 += cf.force.x;
-                f1 += cf.force.y;
-                f2 += cf.force.z;
-                t0 -= ri * cf.n_x_ft.x;
-                t1 -= ri * cf.n_x_ft.y;
-                t2 -= ri * cf.n_x_ft.z;
-                ++nc;
-                if (frozen[j]) {
-                    ground_sum += cf.force.x;
-                    continue;
-                }
-                // Reaction on j (SI Eq. 6 for its torque).
-                const HaloEntry e{j, -cf.force.x, -cf.force.y, -cf.force.z, -rj * cf.n_x_ft.x,
-                                  -rj * cf.n_x_ft.y, -rj * cf.n_x_ft.z};
-                if (j >= lo && j < hi)
-                    e.apply(fx, fy, fz, tx, ty, tz, contacts.data());
-                else
-                    halo.push_back(e);
-            }
-            fx[i] += f0;
-            fy[i] += f1;
-            fz[i] += f2;
-            tx[i] += t0;
-            ty[i] += t1;
-            tz[i] += t2;
-            contacts[i] += nc;
+            tx[i] = t0 - ri * n0;
+            ty[i] = t1 - ri * n1;
+            tz[i] = t2 - ri * n2;
+            contacts[i] = nc;
         }
     }
-    for (int t = 0; t < max_threads; ++t)
-        for (const HaloEntry& e : halo_[t]) e.apply(fx, fy, fz, tx, ty, tz, contacts.data());
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;
     if (bin_drag) {
@@ -411,13 +368,6 @@ void System::compute_contact_forces(bool update_history) {
         wind.reduce_drag_histogram(w);
         wind.integrate_profile();
     }
-}
-
-void System::compute_forces(bool update_history) {
-    if (params.contact.use_restitution)
-        compute_contact_forces<true>(update_history);
-    else
-        compute_contact_forces<false>(update_history);
 }
 
 void System::advance(int64_t n_steps) {
@@ -634,8 +584,10 @@ double System::potential_energy() const {
             const double dz = z[i] - z[j];
             const double o = radius[i] + radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
             if (o <= 0) continue;
-            const double* xi = &neighbors.history[3 * k];
-            e += 0.5 * kn * o * o + 0.5 * kt * (xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
+            const double* h = neighbors.history.data();
+            const int64_t ne = neighbors.entries();
+            const double hx = h[k], hy = h[ne + k], hz = h[2 * ne + k];
+            e += 0.5 * kn * o * o + 0.5 * kt * (hx * hx + hy * hy + hz * hz);
         }
     }
     return e;
@@ -648,6 +600,8 @@ size_t System::memory_bytes() const {
         b += v->capacity() * sizeof(double);
     b += frozen.capacity() + airborne.capacity();
     b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);
+    b += (pair_out_.capacity() + history_scratch_.capacity()) * sizeof(double);
+    b += touching_.capacity() * sizeof(int32_t);
     return b + neighbors.memory_bytes();
 }
 

@@ -7,6 +7,7 @@
 
 #include "contact.hpp"
 #include "neighbors.hpp"
+#include "pair_kernel.hpp"
 #include "measure.hpp"
 #include "wind.hpp"
 
@@ -35,23 +36,6 @@ struct SystemParams {
     double viscous_damping = 0.0;    // 1/s, global -c m v (bed preparation only)
     WindParams wind;
     MeasureParams measure;
-};
-
-// A reaction force and torque owed to grain j by a pair evaluated on another
-// thread's block (see compute_contact_forces).
-struct HaloEntry {
-    int j;
-    double fx, fy, fz, tx, ty, tz;
-    void apply(double* Fx, double* Fy, double* Fz, double* Tx, double* Ty, double* Tz,
-               int32_t* contacts) const {
-        Fx[j] += fx;
-        Fy[j] += fy;
-        Fz[j] += fz;
-        Tx[j] += tx;
-        Ty[j] += ty;
-        Tz[j] += tz;
-        ++contacts[j];
-    }
 };
 
 class System {
@@ -103,8 +87,6 @@ public:
 private:
     void validate() const;
     void compute_forces(bool update_history = true);
-    template <bool Restitution>
-    void compute_contact_forces(bool update_history);
     void kick(double half_dt, bool track_hops);
     double drift();  // returns the largest squared displacement since the last list build
     void ensure_neighbors();
@@ -114,7 +96,10 @@ private:
     void track_hop(int i);
     void resize_per_grain();
     std::vector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
-    std::vector<std::vector<HaloEntry>> halo_;  // per-thread reactions outside the thread's block
+    // Pair kernel output per list entry (pair_kernel.hpp): 6 blocks of force
+    // and n x F_t, the overlap flags, and the history of a set-up evaluation.
+    std::vector<double> pair_out_, history_scratch_;
+    std::vector<int32_t> touching_;
     double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
 };
 
