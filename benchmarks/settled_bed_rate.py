@@ -4,10 +4,17 @@
 
 Pours (once, cached in beds/) the 20 x 8 d_m, delta0 = 15 d_m bed (2 644
 grains), rebuilds a System from its positions (so any core version can run
-it) and times 4 000 steps after 1 000 warm-up steps. Used to compare builds
-of different commits (docs/benchmarks/README.md).
+it) and times 5 repeats of 2 000 steps after 1 000 warm-up steps, printing the
+best and the median repeat (this shared machine's run-to-run spread is up to
+30 %; the best repeat is the least disturbed). Used to compare builds of
+different commits (docs/benchmarks/README.md).
 """
 
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no idle BLAS threads beside ours
+
+import statistics
 import sys
 import time
 
@@ -24,7 +31,10 @@ for threads in (1, 2):
     _core.set_num_threads(threads)
     s = make_system(system_params(scn), bed.state["pos"].reshape(3, n).T, bed.radii, scn.grains.density)
     s.advance(1000)
-    t = time.perf_counter()
-    s.advance(4000)
-    rate = (time.perf_counter() - t) / 4000 / s.n
-    print(f"{label}: {threads} thread(s) {rate:.3g} s/particle-step, {s.memory_bytes / s.n:.0f} B/grain")
+    rates = []
+    for _ in range(5):
+        t = time.perf_counter()
+        s.advance(2000)
+        rates.append((time.perf_counter() - t) / 2000 / s.n)
+    print(f"{label}: {threads} thread(s) best {min(rates):.3g}, median {statistics.median(rates):.3g} "
+          f"s/particle-step, {s.memory_bytes / s.n:.0f} B/grain")

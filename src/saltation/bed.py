@@ -85,7 +85,8 @@ class SettledBed:
         s.set_state(
             st["pos"], st["vel"], st["omega"], st["force"], st["torque"], st["floor_history"],
             st["image_x"], st["nl_start"], st["nl_index"], st["nl_history"], st["nl_ref_pos"],
-            0, float(st["h0"]), float(st["ground_height"]),
+            # beds saved before the adaptive skin were listed with the fixed run.skin_dm
+            float(st.get("nl_skin", params.skin)), 0, float(st["h0"]), float(st["ground_height"]),
         )
         return s
 
@@ -105,8 +106,9 @@ class SettledBed:
             state = {k[6:]: f[k] for k in f.files if k.startswith("state_")}
             for k in ("time_steps",):
                 state[k] = int(state[k])
-            for k in ("h0", "ground_height"):
-                state[k] = float(state[k])
+            for k in ("h0", "ground_height", "nl_skin"):
+                if k in state:
+                    state[k] = float(state[k])
             return cls(f["radii"], f["frozen"], float(f["density"]), state,
                        json.loads(str(f["meta"])))
 

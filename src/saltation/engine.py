@@ -73,6 +73,7 @@ def system_params(scn: Scenario, *, wind: bool = False, dt: float | None = None)
     p.gravity = GRAVITY
     p.dt = choose_dt(scn) if dt is None else dt
     p.skin = scn.run.skin_dm * scn.d_m
+    p.skin_min = scn.run.skin_min_dm * scn.d_m
     c = p.contact
     c.kn, c.kt, c.mu = scn.contact.kn, scn.contact.kt, scn.contact.mu
     c.use_restitution = scn.contact.damping == "restitution"

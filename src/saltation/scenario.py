@@ -160,10 +160,19 @@ class Run(_Model):
     duration: float = Field(10.0, gt=0, description="simulated time (s)")
     dt: Optional[float] = Field(None, gt=0, description="s; default t_c/30 of the lightest pair")
     output_interval: float = Field(0.01, gt=0, description="s between time-series points")
-    skin_dm: float = Field(0.2, gt=0, description="Verlet skin (d_m)")
+    skin_dm: float = Field(0.2, gt=0, description="largest Verlet skin (d_m)")
+    skin_min_dm: float = Field(0.02, gt=0, description=(
+        "smallest Verlet skin (d_m): each list build picks 100 v_max dt within "
+        "[skin_min_dm, skin_dm]; equal values fix the skin"))
     threads: Optional[int] = Field(None, ge=1)
     sample_period: int = Field(10, ge=1, description="steps between scalar samples")
     profile_period: int = Field(100, ge=1, description="steps between profile samples")
+
+    @model_validator(mode="after")
+    def _skins(self):
+        if self.skin_min_dm > self.skin_dm:
+            raise ValueError("run.skin_min_dm must be <= run.skin_dm")
+        return self
 
 
 class Output(_Model):

@@ -127,6 +127,7 @@ NB_MODULE(_core, m) {
         .def_rw("gravity", &saltation::SystemParams::gravity)
         .def_rw("dt", &saltation::SystemParams::dt)
         .def_rw("skin", &saltation::SystemParams::skin)
+        .def_rw("skin_min", &saltation::SystemParams::skin_min)
         .def_rw("viscous_damping", &saltation::SystemParams::viscous_damping)
         .def_rw("wind", &saltation::SystemParams::wind)
         .def_rw("measure", &saltation::SystemParams::measure);
@@ -242,6 +243,7 @@ NB_MODULE(_core, m) {
             const std::vector<double> rows = s.neighbors.history_rows();
             d["nl_history"] = new_array(rows.data(), {rows.size()});
             d["nl_ref_pos"] = new_array(s.neighbors.ref_pos.data(), {s.neighbors.ref_pos.size()});
+            d["nl_skin"] = s.neighbors.skin;
             d["time_steps"] = s.steps;
             d["h0"] = s.wind.h0;
             d["ground_height"] = s.wind.ground_height;
@@ -252,8 +254,8 @@ NB_MODULE(_core, m) {
                              const In1<double>& torque, const In1<double>& floor_history,
                              const In1<int32_t>& image_x, const In1<int64_t>& nl_start,
                              const In1<int32_t>& nl_index, const In1<double>& nl_history,
-                             const In1<double>& nl_ref_pos, int64_t steps, double h0,
-                             double ground_height) {
+                             const In1<double>& nl_ref_pos, double nl_skin, int64_t steps,
+                             double h0, double ground_height) {
             const size_t n3 = 3 * (size_t)s.n;
             assign(s.pos, pos, n3, "pos");
             assign(s.vel, vel, n3, "vel");
@@ -268,6 +270,7 @@ NB_MODULE(_core, m) {
             assign(rows, nl_history, 3 * s.neighbors.index.size(), "nl_history");
             s.neighbors.set_history_rows(rows.data());
             assign(s.neighbors.ref_pos, nl_ref_pos, n3, "nl_ref_pos");
+            s.neighbors.skin = nl_skin;
             s.steps = steps;
             s.time = steps * s.params.dt;
             s.wind.h0 = h0;

@@ -142,6 +142,11 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     }
 
     ref_pos.assign(pos, pos + 3 * (size_t)n);
+    this->skin = skin;
+    // The previous list is only needed during a build.
+    std::vector<int64_t>().swap(old_start_);
+    std::vector<int32_t>().swap(old_index_);
+    std::vector<double>().swap(old_history_);
     index_pairs(n, frozen);
     ++builds;
 }

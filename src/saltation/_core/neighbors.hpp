@@ -43,6 +43,7 @@ public:
     // Positions at the last build (SoA, 3N), for the skin criterion.
     std::vector<double> ref_pos;
     int64_t builds = 0;
+    double skin = 0.0;  // skin of the last build (m); valid while no grain moved > skin/2
     // Derived from start and index by index_pairs(): the grain owning each
     // entry, whether its partner is frozen, and the reverse list (for each
     // mobile grain j, the entries k with index[k] == j, in increasing k).
@@ -65,7 +66,8 @@ public:
     size_t memory_bytes() const;
 
 private:
-    // Scratch reused between builds (hash table).
+    // Scratch: the hash table (kept between builds) and the previous list
+    // (held during a build only).
     std::vector<int64_t> cell_of_;
     std::vector<int32_t> bucket_start_, bucket_items_;
     std::vector<int64_t> old_start_;

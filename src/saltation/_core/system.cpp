@@ -66,7 +66,8 @@ void System::validate() const {
     else
         require(c.gamma_n >= 0 && c.gamma_t >= 0, "contact.gamma_n and gamma_t must be >= 0");
     require(params.dt > 0, "dt must be > 0");
-    require(params.skin > 0, "skin must be > 0");
+    require(params.skin_min > 0 && params.skin_min <= params.skin,
+            "skin_min must be > 0 and <= skin");
     require(params.measure.sample_period >= 1 && params.measure.profile_period >= 1,
             "measure periods must be >= 1");
     require(params.measure.profile_dz > 0, "measure.profile_dz must be > 0");
@@ -125,12 +126,27 @@ void System::ensure_neighbors() {
 }
 
 void System::rebuild_if_moved(double max_disp2) {
-    const double s = 0.5 * params.skin;
+    const double s = 0.5 * neighbors.skin;
     const Box box{params.lx, params.ly, params.lz};
     if (max_disp2 > s * s) {
-        neighbors.build(n, pos.data(), radius.data(), frozen.data(), box, params.skin);
+        neighbors.build(n, pos.data(), radius.data(), frozen.data(), box, choose_skin());
         fill_pair_coefficients();
     }
+}
+
+double System::choose_skin() const {
+    // A grain at the largest speed v_max crosses half the skin in about
+    // kStepsPerBuild steps; slower beds get a shorter list (fewer pairs that
+    // are not in contact). The rebuild criterion itself stays exact.
+    constexpr double kStepsPerBuild = 50.0;
+    double v2 = 0.0;
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        v2 = std::max(v2, vel[i] * vel[i] + vel[n + i] * vel[n + i] +
+                              vel[2 * (size_t)n + i] * vel[2 * (size_t)n + i]);
+    }
+    const double want = 2.0 * kStepsPerBuild * std::sqrt(v2) * params.dt;
+    return std::min(params.skin, std::max(params.skin_min, want));
 }
 
 void System::fill_pair_coefficients() {
@@ -235,13 +251,13 @@ void System::compute_forces(bool update_history) {
     pair_out_.resize(6 * (size_t)e);
     touching_.resize(e);
     // The set-up evaluation must not advance the history (as LAMMPS, shearupdate = 0).
-    if (!update_history) history_scratch_.resize(3 * (size_t)e);
+    std::vector<double> history_scratch(update_history ? 0 : 3 * (size_t)e);
     const PairKernelArgs pk{x, y, z, vx, vy, vz, wx, wy, wz, radius.data(),
                             neighbors.owner.data(), neighbors.index.data(),
                             neighbors.pair_coef.data(), e,
                             params.lx, params.ly, cp.kn, cp.kt, cp.mu, cn_scale, ct_scale, dt,
                             neighbors.history.data(),
-                            update_history ? neighbors.history.data() : history_scratch_.data(),
+                            update_history ? neighbors.history.data() : history_scratch.data(),
                             pair_out_.data(), touching_.data()};
     const double* pf = pair_out_.data();
     const int32_t* touching = touching_.data();
@@ -600,7 +616,7 @@ size_t System::memory_bytes() const {
         b += v->capacity() * sizeof(double);
     b += frozen.capacity() + airborne.capacity();
     b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);
-    b += (pair_out_.capacity() + history_scratch_.capacity()) * sizeof(double);
+    b += pair_out_.capacity() * sizeof(double);
     b += touching_.capacity() * sizeof(int32_t);
     return b + neighbors.memory_bytes();
 }

@@ -32,7 +32,11 @@ struct SystemParams {
     ContactParams contact;
     double gravity = 9.81;           // m/s^2, along -z
     double dt = 5e-7;                // s
-    double skin = 4e-5;              // m, Verlet skin
+    // Verlet skin (m): each list build picks 2 x kStepsPerBuild x v_max dt,
+    // clamped to [skin_min, skin] (fast grains get room, a still bed gets a
+    // short list); skin_min = skin fixes it.
+    double skin = 4e-5;
+    double skin_min = 4e-6;
     double viscous_damping = 0.0;    // 1/s, global -c m v (bed preparation only)
     WindParams wind;
     MeasureParams measure;
@@ -91,14 +95,15 @@ private:
     double drift();  // returns the largest squared displacement since the last list build
     void ensure_neighbors();
     void rebuild_if_moved(double max_disp2);
+    double choose_skin() const;
     void sample_scalars();
     void sample_profiles();
     void track_hop(int i);
     void resize_per_grain();
     std::vector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
     // Pair kernel output per list entry (pair_kernel.hpp): 6 blocks of force
-    // and n x F_t, the overlap flags, and the history of a set-up evaluation.
-    std::vector<double> pair_out_, history_scratch_;
+    // and n x F_t, and the overlap flags.
+    std::vector<double> pair_out_;
     std::vector<int32_t> touching_;
     double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
 };
