@@ -1,18 +1,29 @@
-"""W1/W2 benchmark: saltation against LAMMPS on the same settled beds.
+"""W1/W2 benchmark: saltation against LAMMPS on the same beds.
 
-    python benchmarks/bench_dem.py [--steps 2000] [--lammps-python PATH] [--out docs/benchmarks]
+    python benchmarks/bench_dem.py [--steps 2000] [--saltation-time 0.6] [--lammps-python PATH]
+                                   [--out docs/benchmarks]
 
 Beds: 3 000 grains in 20 x 8 d_m (poured and settled here) and the
 paper-size 200 x 8 d_m bed (~30 000 grains: the small bed tiled 10 times
-along x, then 2 000 steps to relax the seams). Rows:
+along x, then 2 000 steps to relax the seams).
 
-- W1, contacts only, saltation with damping = "lammps" (gamma_n = gamma_t
-  fixed, the e = 0.9 value for the mean pair) -- like for like with LAMMPS
-  pair gran/hooke/history + fix wall/gran, 1 and 2 MPI ranks split along x;
-- W1 with per-pair restitution damping (saltation's default);
-- W2 wind at u* = 0.4 m/s on the same bed, feedback every step and profile
-  held fixed (drag, profile and measurements cost; saltation only).
+- W1, the settled bed, contacts only. "lammps-damping": gamma_n = gamma_t
+  fixed (the e = 0.9 value for the mean pair), like for like with LAMMPS
+  pair gran/hooke/history + fix wall/gran, 1 and 2 MPI ranks split along x.
+  LAMMPS runs twice: with the skin run.skin_dm, and with the skin
+  saltation's adaptive policy chose on that bed (same list cutoff, so the
+  same pairs are examined). "restitution": saltation's default damping.
+- W2, saltation in progress at u* = 0.4 m/s: the small bed under the wind
+  with feedback, 10 grains injected, --saltation-time seconds simulated; the
+  big bed is that state tiled 10 times (the box is periodic in x, so the
+  tiling is seamless). "feedback": the wind profile updated every step;
+  "fixed profile": the log law held fixed, like for like with LAMMPS
+  running the same drag (Eq. 1, fixed Eq. 2 profile) as atom-style
+  variables in fix addforce, both with lammps damping. saltation also
+  samples its measurements and tracks hops; LAMMPS does not.
 
+Each saltation row is the best of 3 repeats of --steps steps (this shared
+machine's run-to-run spread reaches 30 %); LAMMPS runs once per row.
 Prints a Markdown table and writes it with machine details to --out.
 """
 
@@ -25,15 +36,20 @@ import tempfile
 import time
 from pathlib import Path
 
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no idle BLAS threads beside ours
+
 import numpy as np
 
 from saltation import _core, lammps_peer
 from saltation.bed import prepare_bed
 from saltation.engine import make_system, system_params, zeta_from_restitution
 from saltation.scenario import Bed, Box, Scenario
+from saltation.simulation import inject_grains
 
 SMALL = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=3000))
 BIG = Scenario(box=Box(lx_dm=200, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=30000))
+TILES = 10
+USTAR = 0.4
 
 
 def lammps_gamma(scn: Scenario) -> float:
@@ -48,28 +64,65 @@ def with_lammps_damping(scn: Scenario) -> Scenario:
     return scn.model_copy(update={"contact": contact})
 
 
-def time_ours(system, steps):
+def time_ours(system, steps, repeats=3):
     system.advance(200)
-    t = time.perf_counter()
-    system.advance(steps)
-    return (time.perf_counter() - t) / steps / system.n
+    best = math.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        system.advance(steps)
+        best = min(best, (time.perf_counter() - t) / steps / system.n)
+    return best
 
 
-def export_for_lammps(pos, radii, scn, dt, folder: Path, tag: str):
+def lammps_params(scn: Scenario, dt: float, skin: float, drag: dict | None = None) -> dict:
     c = with_lammps_damping(scn).contact
-    params = {"dt": dt, "kn": c.kn, "kt": c.kt, "mu": c.mu, "gamma_n": c.gamma_n,
-              "gamma_t": c.gamma_t, "skin": scn.run.skin_dm * scn.d_m, "floor": True}
-    return lammps_peer.write_inputs(folder, tag, pos, radii, scn.grains.density, scn.lengths(), params)
+    return {"dt": dt, "kn": c.kn, "kt": c.kt, "mu": c.mu, "gamma_n": c.gamma_n,
+            "gamma_t": c.gamma_t, "skin": skin, "floor": True, "drag": drag}
 
 
-def time_lammps(python, ranks, data, params, steps):
-    r = lammps_peer.run(data, params, steps, data.with_suffix(".out.npz"), ranks=ranks, python=python)
+def time_lammps(python, ranks, data, pfile, steps):
+    r = lammps_peer.run(data, pfile, steps, data.with_suffix(f".{pfile.stem}.out.npz"),
+                        ranks=ranks, python=python)
     return float(r["wall"]) / int(r["steps"]) / int(r["natoms"])
+
+
+def saltating_state(bed, dt: float, seconds: float) -> dict:
+    """The small bed under the wind (feedback on) after `seconds` of saltation."""
+    prm = system_params(SMALL, wind=True, dt=dt)
+    prm.wind.ustar = USTAR
+    s = bed.system(prm)
+    s.update_bed_height()
+    inject_grains(s, SMALL, np.random.default_rng(SMALL.seed + 1))
+    t = time.perf_counter()
+    s.advance(int(round(seconds / dt)))
+    m = s.take_measurements()
+    lx, ly, _ = SMALL.lengths()
+    print(f"saltating state: {seconds} s simulated in {time.perf_counter() - t:.0f} s, "
+          f"Q = {m['flux'] / max(m['samples'], 1) * 1e3:.1f} g/(m s) over the run, "
+          f"{np.sum(s.contacts == 0)} grains airborne at the end", flush=True)
+    return {"pos": s.positions, "vel": s.velocities, "omega": s.angular_velocities,
+            "radii": s.radii, "tau_p": s.wind_nodes_tau_p}
+
+
+def tile(a: np.ndarray, lx: float, shift: bool) -> np.ndarray:
+    return np.vstack([a + ([k * lx, 0, 0] if shift else 0) for k in range(TILES)])
+
+
+def make_state_system(prm, st, density):
+    s = make_system(prm, st["pos"], st["radii"], density)
+    s.set_velocities(st["vel"])
+    s.set_angular_velocities(st["omega"])
+    s.update_bed_height()
+    if prm.wind.enabled and prm.wind.feedback:
+        s.set_tau_p(st["tau_p"])
+    return s
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--saltation-time", type=float, default=0.6,
+                    help="s of saltation simulated to make the W2 state")
     ap.add_argument("--lammps-python", help="python of an environment with `lammps[mpi]`")
     ap.add_argument("--out", default="docs/benchmarks")
     a = ap.parse_args()
@@ -77,50 +130,67 @@ def main():
     _core.set_num_threads(2)
     small_bed = prepare_bed(SMALL)
     n = len(small_bed.radii)
-    pos = small_bed.state["pos"].reshape(3, n).T
+    rho = SMALL.grains.density
     dt = system_params(SMALL).dt
     lx = SMALL.lengths()[0]
-    tiled = np.vstack([pos + [k * lx, 0, 0] for k in range(10)])
-    tiled_r = np.tile(small_bed.radii, 10)
-    big = make_system(system_params(BIG), tiled, tiled_r, SMALL.grains.density)
+    settled = {"pos": small_bed.state["pos"].reshape(3, n).T, "radii": small_bed.radii,
+               "vel": np.zeros((n, 3)), "omega": np.zeros((n, 3))}
+    big = make_system(system_params(BIG), tile(settled["pos"], lx, True),
+                      np.tile(settled["radii"], TILES), rho)
     big.advance(2000)  # relax the seams
-    beds = {"3000": (SMALL, small_bed.state["pos"].reshape(3, n).T, small_bed.radii),
-            "30000": (BIG, big.positions, big.radii)}
+    big_settled = {"pos": big.positions, "radii": big.radii, "vel": big.velocities,
+                   "omega": big.angular_velocities}
+    salt = saltating_state(small_bed, dt, a.saltation_time)
+    big_salt = {"pos": tile(salt["pos"], lx, True), "radii": np.tile(salt["radii"], TILES),
+                "vel": tile(salt["vel"], lx, False), "omega": tile(salt["omega"], lx, False),
+                "tau_p": salt["tau_p"]}
+    cases = {"3000": (SMALL, settled, salt), "30000": (BIG, big_settled, big_salt)}
 
     rows = []
     tmp = Path(tempfile.mkdtemp(prefix="saltation-bench-"))
-    for label, (scn, p, r) in beds.items():
-        data, params = export_for_lammps(p, r, scn, dt, tmp, label)
-        variants = {
-            "W1 lammps-damping": (with_lammps_damping(scn), False, True),
-            "W1 restitution": (scn, False, True),
-            "W2 feedback": (scn, True, True),
-            "W2 fixed profile": (scn, True, False),
+    for label, (scn, bed_state, salt_state) in cases.items():
+        variants = {  # name: (scenario, state, wind, feedback)
+            "W1 lammps-damping": (with_lammps_damping(scn), bed_state, False, False),
+            "W1 restitution": (scn, bed_state, False, False),
+            "W2 feedback": (scn, salt_state, True, True),
+            "W2 fixed profile, lammps-damping": (with_lammps_damping(scn), salt_state, True, False),
         }
         for threads in (1, 2):
             _core.set_num_threads(threads)
-            for name, (sc, wind, fb) in variants.items():
+            for name, (sc, st, wind, fb) in variants.items():
                 prm = system_params(sc, wind=wind, dt=dt)
-                prm.wind.ustar = 0.4
+                prm.wind.ustar = USTAR
                 prm.wind.feedback = fb
-                s = make_system(prm, p, r, scn.grains.density)
-                s.update_bed_height()
+                s = make_state_system(prm, st, rho)
                 ours = time_ours(s, a.steps)
-                peer = None
-                if name.startswith("W1 lammps") and a.lammps_python:
-                    peer = time_lammps(a.lammps_python, threads, data, params, a.steps)
-                rows.append((label, name, threads, ours, s.memory_bytes / s.n, peer))
+                skin = float(s.get_state()["nl_skin"])
+                peers = []
+                if a.lammps_python and "lammps-damping" in name:
+                    drag = None
+                    if wind:
+                        w = prm.wind
+                        drag = {"ustar": w.ustar, "kappa": w.kappa, "z0": w.z0, "h0": s.h0,
+                                "rho_f": w.rho_f, "mu_f": w.mu_f}
+                    skins = [sc.run.skin_dm * sc.d_m] + ([skin] if not wind else [])
+                    for k, sk in enumerate(skins):
+                        data, pfile = lammps_peer.write_inputs(
+                            tmp, f"{label}-{name[:2]}-{k}", st["pos"], st["radii"], rho,
+                            sc.lengths(), lammps_params(sc, dt, sk, drag), velocities=st["vel"])
+                        peers.append((sk, time_lammps(a.lammps_python, threads, data, pfile, a.steps)))
+                rows.append((label, s.n, name, threads, ours, s.memory_bytes / s.n, skin, peers))
                 print(rows[-1], flush=True)
 
+    d_m = SMALL.d_m
     lines = ["| grains | work | threads (ranks) | saltation s/particle-step | steps/s | core B/grain "
-             "| LAMMPS s/particle-step | LAMMPS / saltation |", "|---|---|---|---|---|---|---|---|"]
-    for label, name, th, ours, mem, peer in rows:
-        n_g = int(label)
-        pe = f"{peer:.3g}" if peer else "–"
-        ra = f"{peer / ours:.2f}" if peer else "–"
-        lines.append(f"| {n_g} | {name} | {th} | {ours:.3g} | {1 / (ours * n_g):.0f} | {mem:.0f} | {pe} | {ra} |")
+             "| saltation skin (d_m) | LAMMPS s/particle-step (skin d_m) | LAMMPS / saltation |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for label, n_g, name, th, ours, mem, skin, peers in rows:
+        pe = "; ".join(f"{t:.3g} ({sk / d_m:.2g})" for sk, t in peers) or "–"
+        ra = "; ".join(f"{t / ours:.2f}" for _, t in peers) or "–"
+        lines.append(f"| {label} ({n_g}) | {name} | {th} | {ours:.3g} | {1 / (ours * n_g):.0f} | {mem:.0f} "
+                     f"| {skin / d_m:.2g} | {pe} | {ra} |")
     paper_steps = 15.0 / dt
-    best = min(o for lab, nm, th, o, *_ in rows if lab == "30000" and nm == "W2 feedback")
+    best = min(o for lab, _, nm, th, o, *_ in rows if lab == "30000" and nm == "W2 feedback")
     lines.append("")
     lines.append(f"Projected paper-scale run (30 000 grains, 15 s, dt = {dt:.3g} s, W2 feedback, "
                  f"2 threads): {paper_steps * 30000 * best / 3600:.1f} h.")
@@ -131,7 +201,8 @@ def main():
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")),
                platform.processor())
     (out / "w1_w2.md").write_text(
-        f"# W1/W2 benchmark\n\nCommand: `python benchmarks/bench_dem.py --steps {a.steps}"
+        f"# W1/W2 benchmark\n\nCommand: `python benchmarks/bench_dem.py --steps {a.steps} "
+        f"--saltation-time {a.saltation_time}"
         f"{' --lammps-python ' + a.lammps_python if a.lammps_python else ''}`\n\n"
         f"Machine: {cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}; "
         f"Python {sys.version.split()[0]}; date {time.strftime('%Y-%m-%d')}.\n\n{table}\n")

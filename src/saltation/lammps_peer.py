@@ -9,7 +9,9 @@ Model, matching saltation's damping = "lammps" mode: pair gran/hooke/history
 (gamma_n, gamma_t in 1/s times m_eff), nve/sphere, gravity; the floor as
 fix wall/gran when params["floor"]; frozen grains (type 2) in a `fix freeze`
 group (m_eff = m_i against them, SI §S1.2), not integrated, 2-2 pairs
-excluded; the box split along x between ranks. OUT.npz holds the final
+excluded; the box split along x between ranks. With params["drag"], the wind
+drag of Eq. 1 in a fixed log profile (Eq. 2 with tau_p = 0, zero below h0)
+as atom-style variables in `fix addforce` (saltation's wind with feedback off). OUT.npz holds the final
 positions x and velocities v ordered by grain, and the wall time of the run.
 """
 
@@ -79,7 +81,28 @@ def commands(data: str, p: dict) -> list[str]:
         cmds += ["group rigid type 2", "fix frz rigid freeze"]
     if p.get("floor", True):
         cmds.append(f"fix floor mobile wall/gran hooke/history {gran} zplane 0.0 NULL")
+    if p.get("drag"):
+        cmds += drag_commands(p["drag"])
     return cmds
+
+
+def drag_commands(d: dict) -> list[str]:
+    """Eq. 1 with the Cheng drag coefficient, in the finite form of wind.hpp:
+    F = -k (a + |v_r|^(2/3))^(3/2) v_r, a = (32 mu_f / (rho_f d))^(2/3),
+    k = pi d^2 rho_f / 8, v_r = v - u(z) x, u = u*/kappa ln((z - h0 + z0)/z0)
+    above h0 (Eq. 2, tau_p = 0). d: ustar, kappa, z0, h0, rho_f, mu_f (SI)."""
+    u = d["ustar"] / d["kappa"]
+    h0, z0, rho, mu = d["h0"], d["z0"], d["rho_f"], d["mu_f"]
+    return [
+        # (z - h0)(z > h0) is max(z - h0, 0): u = 0 at and below h0
+        f'variable ux atom "{u!r}*ln(((z-{h0!r})*(z>{h0!r})+{z0!r})/{z0!r})"',
+        'variable rx atom "vx-v_ux"',
+        f'variable s atom "(32*{mu!r}/({rho!r}*2*radius))^(2/3)+(v_rx^2+vy^2+vz^2)^(1/3)"',
+        f'variable fac atom "PI*(2*radius)^2*{rho!r}/8*v_s^1.5"',
+        'variable fx atom "-v_fac*v_rx"', 'variable fy atom "-v_fac*vy"',
+        'variable fz atom "-v_fac*vz"',
+        "fix drag mobile addforce v_fx v_fy v_fz",
+    ]
 
 
 def main(argv=None) -> None:

@@ -165,19 +165,30 @@ void System::fill_pair_coefficients() {
 }
 
 void System::kick(double h, bool track) {
-    double* vx = vel.data();
-    double* wx = omega.data();
-    const double* fx = force.data();
-    const double* tx = torque.data();
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-        const double a = h * inv_mass[i], b = h * inv_inertia[i];
+    double* __restrict v = vel.data();
+    double* __restrict w = omega.data();
+    const double* __restrict f = force.data();
+    const double* __restrict t = torque.data();
+    const double* __restrict im = inv_mass.data();
+    const double* __restrict ii = inv_inertia.data();
+    const int nn = n;
+#pragma omp parallel
+    {
+        // Frozen grains have 1/m = 1/I = 0 here, so the kick leaves them at rest.
         for (int c = 0; c < 3; ++c) {
-            const size_t k = (size_t)c * n + i;
-            vx[k] += a * fx[k];
-            wx[k] += b * tx[k];
+#pragma omp for simd schedule(static) nowait
+            for (int i = 0; i < nn; ++i) {
+                const size_t k = (size_t)c * nn + i;
+                v[k] += h * im[i] * f[k];
+                w[k] += h * ii[i] * t[k];
+            }
         }
-        if (track && !frozen[i]) track_hop(i);
+        if (track) {
+#pragma omp barrier
+#pragma omp for schedule(static)
+            for (int i = 0; i < nn; ++i)
+                if (!frozen[i]) track_hop(i);
+        }
     }
 }
 
