@@ -1,8 +1,13 @@
 #include "neighbors.hpp"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <stdexcept>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace saltation {
 
@@ -55,6 +60,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
 
     // Hash every grain into its cell (counting sort by bucket; stable in i).
     cell_of_.resize(n);
+    bucket_of_.resize(n);
     bucket_start_.assign(buckets + 1, 0);
     bucket_items_.resize(n);
     for (int i = 0; i < n; ++i) {
@@ -62,19 +68,43 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         int iy = std::min(g.ny - 1, std::max(0, (int)std::floor(y[i] / g.cy)));
         int64_t iz = std::max<int64_t>(-1, (int64_t)std::floor(z[i] / g.cz));
         cell_of_[i] = g.cell_id(ix, iy, iz);
-        bucket_start_[g.bucket(cell_of_[i]) + 1]++;
+        bucket_of_[i] = g.bucket(cell_of_[i]);
+        bucket_start_[bucket_of_[i] + 1]++;
     }
     for (uint64_t b = 0; b < buckets; ++b) bucket_start_[b + 1] += bucket_start_[b];
+    // Grains in bucket order (stable in i), with packed copies of what the
+    // search reads, so that a cell's grains are contiguous in memory.
+    sorted_pos_.resize(4 * (size_t)n);
+    sorted_cell_.resize(n);
+    double* px = sorted_pos_.data();
+    double* py = px + n;
+    double* pz = py + n;
+    double* pr = pz + n;
     {
         std::vector<int32_t> fill(bucket_start_.begin(), bucket_start_.end() - 1);
-        for (int i = 0; i < n; ++i) bucket_items_[fill[g.bucket(cell_of_[i])]++] = i;
+        for (int i = 0; i < n; ++i) {
+            const int32_t s = fill[bucket_of_[i]]++;
+            bucket_items_[s] = i;
+            sorted_cell_[s] = cell_of_[i];
+            px[s] = x[i];
+            py[s] = y[i];
+            pz[s] = z[i];
+            pr[s] = radius[i];
+        }
     }
 
-    // Visit the 27 cells around grain i; call f(j) for each candidate j != i
-    // within the list cutoff.
+    // The up to 27 cells around a cell and their bucket ranges; grains are
+    // visited in bucket order, so this is recomputed only when the cell changes.
+    struct Stencil {
+        int64_t cell = INT64_MIN;
+        int count = 0;
+        int64_t target[27];
+        int32_t begin[27], end[27];
+    };
     const int64_t plane = (int64_t)g.nx * g.ny;
-    auto for_each_neighbor = [&](int i, auto&& f) {
-        const int64_t id = cell_of_[i];
+    auto set_stencil = [&](int64_t id, Stencil& st) {
+        st.cell = id;
+        st.count = 0;
         const int64_t iz = id / plane - 1;
         const int iy = (int)((id % plane) / g.nx);
         const int ix = (int)(id % g.nx);
@@ -87,17 +117,32 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
                     const int jx = (ix + dx + g.nx) % g.nx;
                     const int64_t target = g.cell_id(jx, jy, jz);
                     const uint32_t b = g.bucket(target);
-                    for (int32_t k = bucket_start_[b]; k < bucket_start_[b + 1]; ++k) {
-                        const int j = bucket_items_[k];
-                        if (j == i || cell_of_[j] != target) continue;
-                        if (!frozen[j] && j < i) continue;  // half list: pair owned by min(i, j)
-                        const double ddx = min_image(x[i] - x[j], box.lx);
-                        const double ddy = min_image(y[i] - y[j], box.ly);
-                        const double ddz = z[i] - z[j];
-                        const double rc = radius[i] + radius[j] + skin;
-                        if (ddx * ddx + ddy * ddy + ddz * ddz < rc * rc) f(j);
-                    }
+                    st.target[st.count] = target;
+                    st.begin[st.count] = bucket_start_[b];
+                    st.end[st.count] = bucket_start_[b + 1];
+                    ++st.count;
                 }
+            }
+        }
+    };
+    // Append to out every candidate j of grain i (slot si in bucket order):
+    // within radius_i + radius_j + skin, in the cells around i, and (half
+    // list) mobile j > i or any frozen j.
+    auto find_candidates = [&](int si, Stencil& st, std::vector<int32_t>& out) {
+        const int i = bucket_items_[si];
+        if (sorted_cell_[si] != st.cell) set_stencil(sorted_cell_[si], st);
+        const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si] + skin;
+        for (int c = 0; c < st.count; ++c) {
+            const int64_t target = st.target[c];
+            for (int32_t s = st.begin[c]; s < st.end[c]; ++s) {
+                if (sorted_cell_[s] != target) continue;
+                const int j = bucket_items_[s];
+                if (j == i || (!frozen[j] && j < i)) continue;
+                const double ddx = min_image(xi - px[s], box.lx);
+                const double ddy = min_image(yi - py[s], box.ly);
+                const double ddz = zi - pz[s];
+                const double rc = ri + pr[s];
+                if (ddx * ddx + ddy * ddy + ddz * ddz < rc * rc) out.push_back(j);
             }
         }
     };
@@ -108,27 +153,54 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     old_history_.swap(history);
     // Grains are only ever appended, so indices below old_n keep their identity.
     const int old_n = old_start_.empty() ? 0 : std::min<int>(n, (int)old_start_.size() - 1);
+    const int64_t e_old = (int64_t)old_index_.size();
 
-    // Pass 1: count; pass 2: fill (CSR).
+    // One search: each thread takes a contiguous range of the bucket order
+    // (neighbouring grains share cells), buffers its candidates and counts
+    // them per grain; after the prefix sum it copies them into the CSR list
+    // and carries the history of pairs that were already listed.
     start.assign(n + 1, 0);
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-        if (frozen[i]) continue;
-        int64_t c = 0;
-        for_each_neighbor(i, [&](int) { ++c; });
-        start[i + 1] = c;
-    }
-    for (int i = 0; i < n; ++i) start[i + 1] += start[i];
-    const int64_t e = start[n], e_old = (int64_t)old_index_.size();
-    index.resize(e);
-    history.assign(3 * e, 0.0);
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-        if (frozen[i]) continue;
-        int64_t k = start[i];
-        for_each_neighbor(i, [&](int j) {
-            index[k] = j;
-            if (i < old_n) {
+#ifdef _OPENMP
+    const int max_threads = omp_get_max_threads();
+#else
+    const int max_threads = 1;
+#endif
+    if ((int)thread_buffer_.size() < max_threads) thread_buffer_.resize(max_threads);
+    int64_t e = 0;
+#pragma omp parallel
+    {
+#ifdef _OPENMP
+        const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
+#else
+        const int tid = 0, nth = 1;
+#endif
+        const int lo = (int)((int64_t)n * tid / nth), hi = (int)((int64_t)n * (tid + 1) / nth);
+        std::vector<int32_t>& buf = thread_buffer_[tid];
+        buf.clear();
+        Stencil stencil;
+        for (int si = lo; si < hi; ++si) {
+            const int i = bucket_items_[si];
+            if (frozen[i]) continue;
+            const size_t before = buf.size();
+            find_candidates(si, stencil, buf);
+            start[i + 1] = (int64_t)(buf.size() - before);
+        }
+#pragma omp barrier
+#pragma omp single
+        {
+            for (int i = 0; i < n; ++i) start[i + 1] += start[i];
+            e = start[n];
+            index.resize(e);
+            history.assign(3 * e, 0.0);
+        }
+        size_t p = 0;
+        for (int si = lo; si < hi; ++si) {
+            const int i = bucket_items_[si];
+            if (frozen[i]) continue;
+            for (int64_t k = start[i]; k < start[i + 1]; ++k) {
+                const int j = buf[p++];
+                index[k] = j;
+                if (i >= old_n) continue;
                 for (int64_t o = old_start_[i]; o < old_start_[i + 1]; ++o) {
                     if (old_index_[o] == j) {
                         for (int c = 0; c < 3; ++c)
@@ -137,13 +209,14 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
                     }
                 }
             }
-            ++k;
-        });
+        }
     }
 
     ref_pos.assign(pos, pos + 3 * (size_t)n);
     this->skin = skin;
-    // The previous list is only needed during a build.
+    // The previous list and the sorted copies are only needed during a build.
+    std::vector<double>().swap(sorted_pos_);
+    std::vector<int64_t>().swap(sorted_cell_);
     std::vector<int64_t>().swap(old_start_);
     std::vector<int32_t>().swap(old_index_);
     std::vector<double>().swap(old_history_);
@@ -185,12 +258,15 @@ void NeighborList::set_history_rows(const double* rows) {
 }
 
 size_t NeighborList::memory_bytes() const {
-    return start.capacity() * sizeof(int64_t) + index.capacity() * sizeof(int32_t) +
+    size_t buffers = 0;
+    for (const auto& b : thread_buffer_) buffers += b.capacity() * sizeof(int32_t);
+    return buffers + start.capacity() * sizeof(int64_t) + index.capacity() * sizeof(int32_t) +
            (history.capacity() + pair_coef.capacity() + ref_pos.capacity()) * sizeof(double) +
            (owner.capacity() + rev_entry.capacity()) * sizeof(int32_t) + to_frozen.capacity() +
            rev_start.capacity() * sizeof(int64_t) +
-           cell_of_.capacity() * sizeof(int64_t) +
+           cell_of_.capacity() * sizeof(int64_t) + bucket_of_.capacity() * sizeof(uint32_t) +
            (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +
+           sorted_pos_.capacity() * sizeof(double) + sorted_cell_.capacity() * sizeof(int64_t) +
            old_start_.capacity() * sizeof(int64_t) + old_index_.capacity() * sizeof(int32_t) +
            old_history_.capacity() * sizeof(double);
 }

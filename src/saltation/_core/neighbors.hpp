@@ -69,7 +69,11 @@ private:
     // Scratch: the hash table (kept between builds) and the previous list
     // (held during a build only).
     std::vector<int64_t> cell_of_;
-    std::vector<int32_t> bucket_start_, bucket_items_;
+    std::vector<uint32_t> bucket_of_;
+    std::vector<int32_t> bucket_start_, bucket_items_;  // bucket_items_: grains in bucket order
+    std::vector<double> sorted_pos_;                     // x, y, z, radius blocks in bucket order
+    std::vector<int64_t> sorted_cell_;                   // cell id in bucket order
+    std::vector<std::vector<int32_t>> thread_buffer_;    // candidates found by each thread
     std::vector<int64_t> old_start_;
     std::vector<int32_t> old_index_;
     std::vector<double> old_history_;
