@@ -20,7 +20,9 @@ along x, then 2 000 steps to relax the seams).
   "fixed profile": the log law held fixed, like for like with LAMMPS
   running the same drag (Eq. 1, fixed Eq. 2 profile) as atom-style
   variables in fix addforce, both with lammps damping. saltation also
-  samples its measurements and tracks hops; LAMMPS does not.
+  samples its measurements and tracks hops; LAMMPS does not. "W2 state,
+  contacts only": the same saltating state with the wind off, so that the
+  W2 rows over it are the cost of the wind coupling alone.
 
 Each saltation row is the best of 3 repeats of --steps steps (this shared
 machine's run-to-run spread reaches 30 %); LAMMPS runs once per row.
@@ -152,6 +154,7 @@ def main():
         variants = {  # name: (scenario, state, wind, feedback)
             "W1 lammps-damping": (with_lammps_damping(scn), bed_state, False, False),
             "W1 restitution": (scn, bed_state, False, False),
+            "W2 state, contacts only": (scn, salt_state, False, False),
             "W2 feedback": (scn, salt_state, True, True),
             "W2 fixed profile, lammps-damping": (with_lammps_damping(scn), salt_state, True, False),
         }

@@ -161,3 +161,56 @@ def test_neighbour_memory_independent_of_box_height():
         s = system(params(L, L, lz, gravity=9.81, dt=DT), pos, np.full(200, D_M))
         mem.append(s.memory_bytes)
     assert mem[0] == mem[1]
+
+
+def test_same_trajectory_on_one_and_two_threads():
+    """Pair forces are summed per grain in a fixed order (own entries, then
+    the entries where the grain is the partner), whatever the thread count,
+    so a run on 2 threads is bit-for-bit the run on 1."""
+    rng = np.random.default_rng(5)
+    L = 10 * D_M
+    p = params(L, L, 20 * D_M, gravity=9.81, dt=DT)
+    pos, vel = random_gas(120, L, rng)
+    runs = []
+    for threads in (1, 2):
+        _core.set_num_threads(threads)
+        s = system(p, pos, np.full(120, D_M), vel=vel)
+        s.advance(20000)
+        runs.append((s.positions, s.velocities, s.angular_velocities))
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+
+
+def overlaps_per_grain(s):
+    """Brute-force contact count of every grain: overlapping pairs (periodic
+    in x and y) plus the floor."""
+    x, r = s.positions, s.radii
+    d = x[:, None, :] - x[None, :, :]
+    for a, length in ((0, s.params.lx), (1, s.params.ly)):
+        d[..., a] -= length * np.round(d[..., a] / length)
+    touch = np.linalg.norm(d, axis=2) < r[:, None] + r[None, :]
+    np.fill_diagonal(touch, False)
+    return touch.sum(axis=1) + (x[:, 2] < r)
+
+
+def test_adaptive_skin_finds_every_contact():
+    """Each list build picks the skin 100 v_max dt within [skin_min, skin]: a
+    fast gas gets the largest, a nearly still one the smallest. Either way
+    the list holds every overlapping pair (contacts equal a brute-force count)."""
+    rng = np.random.default_rng(6)
+    L = 8 * D_M
+    p = params(L, L, 8 * D_M, dt=DT)
+    p.skin_min = 0.02 * D_M
+    pos, vel = random_gas(150, L, rng, speed=1.0)
+    s = system(p, pos, np.full(150, D_M), vel=vel)
+    s.advance(3000)
+    assert s.get_state()["nl_skin"] == pytest.approx(p.skin)
+    assert np.array_equal(s.contacts, overlaps_per_grain(s))
+    assert s.contacts.sum() > 0
+    s.set_velocities(rng.normal(0, 1e-4, (150, 3)))
+    s.set_positions(s.positions)  # invalidates the list: the next step rebuilds it
+    s.advance(1)
+    assert s.get_state()["nl_skin"] == pytest.approx(p.skin_min)
+    for _ in range(5):  # grains in contact speed up: later builds pick larger skins
+        s.advance(200)
+        assert np.array_equal(s.contacts, overlaps_per_grain(s))

@@ -74,3 +74,34 @@ def test_agrees_with_lammps_before_and_after_impacts(tmp_path):
     s, dx, dv = run_both(2000, tmp_path)
     assert (s.velocities[-3:, 2] > 0).sum() >= 2  # two impactors hit the layer and bounced
     assert dx < 1e-5 and dv < 1e-5
+
+
+def test_drag_matches_lammps_fix_addforce(tmp_path):
+    """The benchmark's LAMMPS W2 row applies Eq. 1 in the fixed log profile
+    as atom-style variables (lammps_peer.drag_commands). On grains above,
+    at and below h0 with different sizes and velocities, its force equals
+    saltation's drag to 1e-9 (saltation's force is read after one step of
+    1e-15 s, which changes the velocities by ~1e-13 relative)."""
+    scn = Scenario(box=Box(lx_dm=10, ly_dm=10, lz_dm=100))
+    p = system_params(scn, wind=True, dt=1e-15)
+    p.wind.feedback = False
+    p.gravity = 0.0
+    p.floor = False
+    pos = np.array([[2, 2, 5], [5, 5, 20], [8, 8, 0.3]]) * D
+    rad = np.array([0.5, 0.6, 0.4]) * D
+    vel = np.array([[0.3, 0.1, -0.2], [2.0, 0.0, 0.5], [0.0, 0.0, 0.0]])
+    s = make_system(p, pos, rad, 2650.0)
+    s.update_bed_height()
+    s.set_velocities(vel)
+    s.advance(1)
+    w = p.wind
+    drag = {"ustar": w.ustar, "kappa": w.kappa, "z0": w.z0, "h0": s.h0, "rho_f": w.rho_f,
+            "mu_f": w.mu_f}
+    params = {"dt": p.dt, "kn": 157.0, "kt": 52.0, "mu": 0.3, "gamma_n": 0.0, "gamma_t": 0.0,
+              "skin": p.skin, "floor": False, "drag": drag}
+    data, pfile = lammps_peer.write_inputs(tmp_path, "drag", pos, rad, 2650.0, scn.lengths(),
+                                           params, velocities=vel)
+    f = lammps_peer.run(data, pfile, 0, tmp_path / "drag.npz", gravity=0.0)["f"]
+    ours = s.forces
+    assert np.abs(ours).max() > 0
+    assert np.abs(f - ours).max() < 1e-9 * np.abs(ours).max()

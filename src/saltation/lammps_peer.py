@@ -3,7 +3,7 @@
 The caller writes the inputs with `write_inputs` (no LAMMPS needed); LAMMPS
 runs in its own process, under mpiexec for several ranks:
 
-    mpiexec -n RANKS python -m saltation.lammps_peer DATA PARAMS.json STEPS OUT.npz
+    mpiexec -n RANKS python -m saltation.lammps_peer DATA PARAMS.json STEPS OUT.npz [GRAVITY]
 
 Model, matching saltation's damping = "lammps" mode: pair gran/hooke/history
 (gamma_n, gamma_t in 1/s times m_eff), nve/sphere, gravity; the floor as
@@ -12,7 +12,8 @@ group (m_eff = m_i against them, SI §S1.2), not integrated, 2-2 pairs
 excluded; the box split along x between ranks. With params["drag"], the wind
 drag of Eq. 1 in a fixed log profile (Eq. 2 with tau_p = 0, zero below h0)
 as atom-style variables in `fix addforce` (saltation's wind with feedback off). OUT.npz holds the final
-positions x and velocities v ordered by grain, and the wall time of the run.
+positions x, velocities v and forces f ordered by grain, and the wall time of
+the run (steps = 0: the forces of the initial state).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def write_inputs(folder: Path, tag: str, positions, radii, density: float, box, 
 
 
 def run(data: Path, pfile: Path, steps: int, out: Path, *, ranks: int = 1,
-        python: str | None = None) -> dict:
+        python: str | None = None, gravity: float = 9.81) -> dict:
     """Run LAMMPS in a subprocess (mpiexec next to `python`, default this
     interpreter) and return OUT.npz as a dict. The PyPI wheels of lammps and
     mpich put libmpi in the environment's lib/, which goes on LD_LIBRARY_PATH."""
@@ -59,7 +60,8 @@ def run(data: Path, pfile: Path, steps: int, out: Path, *, ranks: int = 1,
     prefix = Path(python).parent.parent  # the environment (not the resolved interpreter)
     env = dict(os.environ, OMP_NUM_THREADS="1",
                LD_LIBRARY_PATH=f"{prefix / 'lib'}:" + os.environ.get("LD_LIBRARY_PATH", ""))
-    cmd = [python, "-m", "saltation.lammps_peer", str(data), str(pfile), str(steps), str(out)]
+    cmd = [python, "-m", "saltation.lammps_peer", str(data), str(pfile), str(steps), str(out),
+           repr(float(gravity))]
     if ranks > 1:
         cmd = [str(Path(python).parent / "mpiexec"), "-n", str(ranks), *cmd]
     subprocess.run(cmd, check=True, env=env, capture_output=True, text=True)
@@ -67,7 +69,7 @@ def run(data: Path, pfile: Path, steps: int, out: Path, *, ranks: int = 1,
         return {k: f[k] for k in f.files}
 
 
-def commands(data: str, p: dict) -> list[str]:
+def commands(data: str, p: dict, gravity: float = 9.81) -> list[str]:
     """LAMMPS input for the run set-up (everything before `run`)."""
     gran = f"{p['kn']!r} {p['kt']!r} {p['gamma_n']!r} {p['gamma_t']!r} {p['mu']!r} 1"
     cmds = ["units si", "atom_style sphere", "atom_modify map array", "boundary p p f",
@@ -76,7 +78,7 @@ def commands(data: str, p: dict) -> list[str]:
             f"neighbor {p['skin']!r} bin",
             "neigh_modify delay 0 every 1 check yes" + (" exclude type 2 2" if p["frozen"] else ""),
             "group mobile type 1", "fix integ mobile nve/sphere",
-            "fix grav mobile gravity 9.81 vector 0 0 -1", f"timestep {p['dt']!r}"]
+            f"fix grav mobile gravity {gravity!r} vector 0 0 -1", f"timestep {p['dt']!r}"]
     if p["frozen"]:
         cmds += ["group rigid type 2", "fix frz rigid freeze"]
     if p.get("floor", True):
@@ -107,10 +109,12 @@ def drag_commands(d: dict) -> list[str]:
 
 def main(argv=None) -> None:
     from lammps import lammps
-    data, pfile, steps, out = (argv or sys.argv[1:])[:4]
+    args = (argv or sys.argv[1:])
+    data, pfile, steps, out = args[:4]
+    gravity = float(args[4]) if len(args) > 4 else 9.81
     p = json.loads(Path(pfile).read_text())
     lmp = lammps(cmdargs=["-log", "none", "-screen", "none"])
-    for c in commands(data, p):
+    for c in commands(data, p, gravity):
         lmp.command(c)
     lmp.command("run 0")
     t = time.perf_counter()
@@ -119,8 +123,9 @@ def main(argv=None) -> None:
     n = lmp.get_natoms()
     x = np.array(lmp.gather_atoms("x", 1, 3)).reshape(n, 3)  # collective: every rank calls it
     v = np.array(lmp.gather_atoms("v", 1, 3)).reshape(n, 3)
+    f = np.array(lmp.gather_atoms("f", 1, 3)).reshape(n, 3)
     if lmp.extract_setting("world_rank") == 0:
-        np.savez(out, x=x, v=v, wall=wall, steps=int(steps), natoms=n)
+        np.savez(out, x=x, v=v, f=f, wall=wall, steps=int(steps), natoms=n)
     lmp.close()
 
 

@@ -63,14 +63,15 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     bucket_of_.resize(n);
     bucket_start_.assign(buckets + 1, 0);
     bucket_items_.resize(n);
+#pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) {
         int ix = std::min(g.nx - 1, std::max(0, (int)std::floor(x[i] / g.cx)));
         int iy = std::min(g.ny - 1, std::max(0, (int)std::floor(y[i] / g.cy)));
         int64_t iz = std::max<int64_t>(-1, (int64_t)std::floor(z[i] / g.cz));
         cell_of_[i] = g.cell_id(ix, iy, iz);
         bucket_of_[i] = g.bucket(cell_of_[i]);
-        bucket_start_[bucket_of_[i] + 1]++;
     }
+    for (int i = 0; i < n; ++i) bucket_start_[bucket_of_[i] + 1]++;
     for (uint64_t b = 0; b < buckets; ++b) bucket_start_[b + 1] += bucket_start_[b];
     // Grains in bucket order (stable in i), with packed copies of what the
     // search reads, so that a cell's grains are contiguous in memory.
@@ -229,12 +230,14 @@ void NeighborList::index_pairs(int n, const uint8_t* frozen) {
     owner.resize(e);
     to_frozen.resize(e);
     rev_start.assign(n + 1, 0);
+#pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i)
         for (int64_t k = start[i]; k < start[i + 1]; ++k) {
             owner[k] = i;
             to_frozen[k] = frozen[index[k]];
-            if (!to_frozen[k]) ++rev_start[index[k] + 1];
         }
+    for (int64_t k = 0; k < e; ++k)
+        if (!to_frozen[k]) ++rev_start[index[k] + 1];
     for (int i = 0; i < n; ++i) rev_start[i + 1] += rev_start[i];
     rev_entry.resize(rev_start[n]);
     std::vector<int64_t> fill(rev_start.begin(), rev_start.end() - 1);

@@ -1,0 +1,91 @@
+"""Seconds per particle-step of the installed core on a fixed state, 1 and 2 threads.
+
+    python benchmarks/core_rate.py LABEL [--state settled|saltating]
+
+settled: the 20 x 8 d_m, delta0 = 15 d_m bed (2 644 grains), poured once and
+cached in beds/, contacts only. saltating: that bed under the wind at
+u* = 0.4 m/s (feedback on) 0.3 s after 10 grains were injected, made once
+with the installed core and cached in beds/saltating.npz; timed with the
+wind on. Either state is rebuilt into a fresh System from positions and
+velocities only, so any core version can run it. Times 5 repeats of 2 000
+steps after 1 000 warm-up steps and prints the best and the median repeat
+(this shared machine's run-to-run spread is up to 30 %; the best repeat is
+the least disturbed). Used to compare builds of different commits
+(docs/benchmarks/README.md).
+"""
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no idle BLAS threads beside ours
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from saltation import _core
+from saltation.bed import bed_for
+from saltation.engine import make_system, system_params
+from saltation.scenario import Bed, Box, Scenario
+from saltation.simulation import inject_grains
+
+SCN = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=100), bed=Bed(delta0_dm=15))
+SALTATING = Path("beds/saltating.npz")
+
+
+def wind_params():
+    p = system_params(SCN, wind=True)
+    p.wind.ustar = 0.4
+    return p
+
+
+def saltating_state() -> dict:
+    if not SALTATING.exists():
+        _core.set_num_threads(2)
+        p = wind_params()
+        s = bed_for(SCN).system(p)
+        s.update_bed_height()
+        inject_grains(s, SCN, np.random.default_rng(SCN.seed + 1))
+        s.advance(int(round(0.3 / p.dt)))
+        SALTATING.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(SALTATING, pos=s.positions, vel=s.velocities, omega=s.angular_velocities,
+                 radii=s.radii, tau_p=s.wind_nodes_tau_p)
+    with np.load(SALTATING) as f:
+        return {k: f[k] for k in f.files}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("label", nargs="?", default="this build")
+    ap.add_argument("--state", choices=("settled", "saltating"), default="settled")
+    a = ap.parse_args()
+    if a.state == "settled":
+        bed = bed_for(SCN)
+        n = len(bed.radii)
+        st = {"pos": bed.state["pos"].reshape(3, n).T, "radii": bed.radii}
+        params = system_params(SCN)
+    else:
+        st = saltating_state()
+        params = wind_params()
+    for threads in (1, 2):
+        _core.set_num_threads(threads)
+        s = make_system(params, st["pos"], st["radii"], SCN.grains.density)
+        if a.state == "saltating":
+            s.set_velocities(st["vel"])
+            s.set_angular_velocities(st["omega"])
+            s.update_bed_height()
+            s.set_tau_p(st["tau_p"])
+        s.advance(1000)
+        rates = []
+        for _ in range(5):
+            t = time.perf_counter()
+            s.advance(2000)
+            rates.append((time.perf_counter() - t) / 2000 / s.n)
+        print(f"{a.label} [{a.state}]: {threads} thread(s) best {min(rates):.3g}, median "
+              f"{statistics.median(rates):.3g} s/particle-step, {s.memory_bytes / s.n:.0f} B/grain")
+
+
+if __name__ == "__main__":
+    main()
