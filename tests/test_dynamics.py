@@ -214,3 +214,12 @@ def test_adaptive_skin_finds_every_contact():
     for _ in range(5):  # grains in contact speed up: later builds pick larger skins
         s.advance(200)
         assert np.array_equal(s.contacts, overlaps_per_grain(s))
+
+
+def test_box_too_narrow_for_the_largest_skin_is_refused():
+    """The skin may grow to run.skin_dm during a run, so the 3-cell minimum of
+    the cell grid is checked against it at construction, not at a later build."""
+    p = params(3.5 * D_M, 10 * D_M, 10 * D_M, dt=DT)  # 3 x (d + 0.2 d) = 3.6 d > 3.5 d
+    p.skin_min = 0.02 * D_M  # 3 x (d + 0.02 d) = 3.06 d would fit
+    with pytest.raises(ValueError, match="at least 3"):
+        system(p, [[D_M, 5 * D_M, 5 * D_M]], [D_M])

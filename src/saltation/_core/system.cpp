@@ -68,6 +68,13 @@ void System::validate() const {
     require(params.dt > 0, "dt must be > 0");
     require(params.skin_min > 0 && params.skin_min <= params.skin,
             "skin_min must be > 0 and <= skin");
+    // The cell grid needs 3 cells across x and y at the largest skin a list
+    // build may choose (NeighborList::build checks the same at each build).
+    double dmax = 0.0;
+    for (double r : radius) dmax = std::max(dmax, 2.0 * r);
+    const double cut = dmax + params.skin;
+    require(params.lx >= 3.0 * cut && params.ly >= 3.0 * cut,
+            "box: Lx and Ly must each be at least 3 x (largest grain diameter + skin)");
     require(params.measure.sample_period >= 1 && params.measure.profile_period >= 1,
             "measure periods must be >= 1");
     require(params.measure.profile_dz > 0, "measure.profile_dz must be > 0");
