@@ -27,10 +27,10 @@ struct Vec3 {
 SALTATION_INLINE Vec3 cross(const Vec3& a, const Vec3& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-// 1/sqrt(x) for a positive normal double, to within about 1 ulp: the
-// bit-level seed (relative error < 3.5 %) refined by four Newton steps
-// (error 3.5e-2 -> 1.8e-3 -> 5e-6 -> 4e-11 -> rounding). Unlike 1/std::sqrt it
-// needs no divider, so a vector of lanes costs a few multiply-adds.
+// 1/sqrt(x) for a positive normal double, to within 2 ulp: the bit-level
+// seed refined by four Newton steps (largest relative error measured over
+// 1e-30..1e20: 3.4e-2, 1.8e-3, 4.6e-6, 3.2e-11, 4.4e-16). Unlike 1/std::sqrt
+// it needs no divider, so a vector of lanes costs a few multiply-adds.
 SALTATION_INLINE double rsqrt(double x) {
     uint64_t bits;
     std::memcpy(&bits, &x, sizeof bits);
