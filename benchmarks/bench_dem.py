@@ -46,7 +46,7 @@ from saltation import _core, lammps_peer
 from saltation.bed import prepare_bed
 from saltation.engine import make_system, system_params, zeta_from_restitution
 from saltation.scenario import Bed, Box, Scenario
-from saltation.simulation import inject_grains
+from states import saltating_state, system_from_state
 
 SMALL = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=3000))
 BIG = Scenario(box=Box(lx_dm=200, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=30000))
@@ -88,36 +88,22 @@ def time_lammps(python, ranks, data, pfile, steps):
     return float(r["wall"]) / int(r["steps"]) / int(r["natoms"])
 
 
-def saltating_state(bed, dt: float, seconds: float) -> dict:
+def small_saltating_state(bed, dt: float, seconds: float) -> dict:
     """The small bed under the wind (feedback on) after `seconds` of saltation."""
     prm = system_params(SMALL, wind=True, dt=dt)
     prm.wind.ustar = USTAR
-    s = bed.system(prm)
-    s.update_bed_height()
-    inject_grains(s, SMALL, np.random.default_rng(SMALL.seed + 1))
     t = time.perf_counter()
-    s.advance(int(round(seconds / dt)))
+    st = saltating_state(SMALL, bed, prm, seconds)
+    s = st.pop("system")
     m = s.take_measurements()
-    lx, ly, _ = SMALL.lengths()
     print(f"saltating state: {seconds} s simulated in {time.perf_counter() - t:.0f} s, "
           f"Q = {m['flux'] / max(m['samples'], 1) * 1e3:.1f} g/(m s) over the run, "
           f"{np.sum(s.contacts == 0)} grains airborne at the end", flush=True)
-    return {"pos": s.positions, "vel": s.velocities, "omega": s.angular_velocities,
-            "radii": s.radii, "tau_p": s.wind_nodes_tau_p}
+    return st
 
 
 def tile(a: np.ndarray, lx: float, shift: bool) -> np.ndarray:
     return np.vstack([a + ([k * lx, 0, 0] if shift else 0) for k in range(TILES)])
-
-
-def make_state_system(prm, st, density):
-    s = make_system(prm, st["pos"], st["radii"], density)
-    s.set_velocities(st["vel"])
-    s.set_angular_velocities(st["omega"])
-    s.update_bed_height()
-    if prm.wind.enabled and prm.wind.feedback:
-        s.set_tau_p(st["tau_p"])
-    return s
 
 
 def main():
@@ -142,7 +128,7 @@ def main():
     big.advance(2000)  # relax the seams
     big_settled = {"pos": big.positions, "radii": big.radii, "vel": big.velocities,
                    "omega": big.angular_velocities}
-    salt = saltating_state(small_bed, dt, a.saltation_time)
+    salt = small_saltating_state(small_bed, dt, a.saltation_time)
     big_salt = {"pos": tile(salt["pos"], lx, True), "radii": np.tile(salt["radii"], TILES),
                 "vel": tile(salt["vel"], lx, False), "omega": tile(salt["omega"], lx, False),
                 "tau_p": salt["tau_p"]}
@@ -164,7 +150,7 @@ def main():
                 prm = system_params(sc, wind=wind, dt=dt)
                 prm.wind.ustar = USTAR
                 prm.wind.feedback = fb
-                s = make_state_system(prm, st, rho)
+                s = system_from_state(prm, st, rho)
                 ours = time_ours(s, a.steps)
                 skin = float(s.get_state()["nl_skin"])
                 peers = []

@@ -27,9 +27,9 @@ import numpy as np
 
 from saltation import _core
 from saltation.bed import bed_for
-from saltation.engine import make_system, system_params
+from saltation.engine import system_params
 from saltation.scenario import Bed, Box, Scenario
-from saltation.simulation import inject_grains
+from states import saltating_state, system_from_state
 
 SCN = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=100), bed=Bed(delta0_dm=15))
 SALTATING = Path("beds/saltating.npz")
@@ -41,17 +41,13 @@ def wind_params():
     return p
 
 
-def saltating_state() -> dict:
+def cached_saltating_state() -> dict:
     if not SALTATING.exists():
         _core.set_num_threads(2)
-        p = wind_params()
-        s = bed_for(SCN).system(p)
-        s.update_bed_height()
-        inject_grains(s, SCN, np.random.default_rng(SCN.seed + 1))
-        s.advance(int(round(0.3 / p.dt)))
+        st = saltating_state(SCN, bed_for(SCN), wind_params(), 0.3)
+        del st["system"]
         SALTATING.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(SALTATING, pos=s.positions, vel=s.velocities, omega=s.angular_velocities,
-                 radii=s.radii, tau_p=s.wind_nodes_tau_p)
+        np.savez(SALTATING, **st)
     with np.load(SALTATING) as f:
         return {k: f[k] for k in f.files}
 
@@ -67,16 +63,11 @@ def main():
         st = {"pos": bed.state["pos"].reshape(3, n).T, "radii": bed.radii}
         params = system_params(SCN)
     else:
-        st = saltating_state()
+        st = cached_saltating_state()
         params = wind_params()
     for threads in (1, 2):
         _core.set_num_threads(threads)
-        s = make_system(params, st["pos"], st["radii"], SCN.grains.density)
-        if a.state == "saltating":
-            s.set_velocities(st["vel"])
-            s.set_angular_velocities(st["omega"])
-            s.update_bed_height()
-            s.set_tau_p(st["tau_p"])
+        s = system_from_state(params, st, SCN.grains.density)
         s.advance(1000)
         rates = []
         for _ in range(5):
