@@ -19,6 +19,13 @@ inline int thread_id() {
     return 0;
 #endif
 }
+inline int num_threads() {
+#ifdef _OPENMP
+    return omp_get_num_threads();
+#else
+    return 1;
+#endif
+}
 void require(bool ok, const std::string& msg) {
     if (!ok) throw std::invalid_argument(msg);
 }
@@ -52,7 +59,7 @@ System::System(const SystemParams& p, const std::vector<double>& pos_rows,
     wind.configure(params.wind, params.lx, params.ly, params.lz);
     acc.resize(std::max(1, (int)std::ceil(params.lz / params.measure.profile_dz)));
     ensure_neighbors();
-    compute_forces(false);  // set-up forces; the history only advances with time steps
+    compute_forces(false, false);  // set-up forces; the history only advances with time steps
 }
 
 void System::validate() const {
@@ -171,35 +178,34 @@ void System::fill_pair_coefficients() {
     }
 }
 
-void System::kick(double h, bool track) {
+namespace {
+// The grains [lo, hi) of thread tid of nth: the same split in every pass of a
+// step, so that each thread updates the grains whose forces it summed.
+inline void grain_range(int n, int tid, int nth, int& lo, int& hi) {
+    lo = (int)((int64_t)n * tid / nth);
+    hi = (int)((int64_t)n * (tid + 1) / nth);
+}
+}  // namespace
+
+void System::kick_range(double h, int lo, int hi) {
     double* __restrict v = vel.data();
     double* __restrict w = omega.data();
     const double* __restrict f = force.data();
     const double* __restrict t = torque.data();
     const double* __restrict im = inv_mass.data();
     const double* __restrict ii = inv_inertia.data();
-    const int nn = n;
-#pragma omp parallel
-    {
-        // Frozen grains have 1/m = 1/I = 0 here, so the kick leaves them at rest.
-        for (int c = 0; c < 3; ++c) {
-#pragma omp for simd schedule(static) nowait
-            for (int i = 0; i < nn; ++i) {
-                const size_t k = (size_t)c * nn + i;
-                v[k] += h * im[i] * f[k];
-                w[k] += h * ii[i] * t[k];
-            }
-        }
-        if (track) {
-#pragma omp barrier
-#pragma omp for schedule(static)
-            for (int i = 0; i < nn; ++i)
-                if (!frozen[i]) track_hop(i);
+    // Frozen grains have 1/m = 1/I = 0 here, so the kick leaves them at rest.
+    for (int c = 0; c < 3; ++c) {
+        const size_t o = (size_t)c * n;
+#pragma omp simd
+        for (int i = lo; i < hi; ++i) {
+            v[o + i] += h * im[i] * f[o + i];
+            w[o + i] += h * ii[i] * t[o + i];
         }
     }
 }
 
-double System::drift() {
+double System::drift_range(int lo, int hi) {
     const double dt = params.dt;
     double* x = pos.data();
     double* y = x + n;
@@ -210,8 +216,7 @@ double System::drift() {
     const double* ref = neighbors.ref_pos.data();
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
     double m = have_ref ? 0.0 : INFINITY;
-#pragma omp parallel for schedule(static) reduction(max : m)
-    for (int i = 0; i < n; ++i) {
+    for (int i = lo; i < hi; ++i) {
         if (frozen[i]) continue;
         x[i] += dt * vel[i];
         y[i] += dt * vel[n + i];
@@ -241,7 +246,20 @@ double System::drift() {
     return m;
 }
 
-void System::compute_forces(bool update_history) {
+double System::kick_and_drift() {
+    const double h = 0.5 * params.dt;
+    double m = 0.0;
+#pragma omp parallel reduction(max : m)
+    {
+        int lo, hi;
+        grain_range(n, thread_id(), num_threads(), lo, hi);
+        kick_range(h, lo, hi);
+        m = drift_range(lo, hi);
+    }
+    return m;
+}
+
+void System::compute_forces(bool update_history, bool finish_step) {
     const double* x = pos.data();
     const double* y = x + n;
     const double* z = y + n;
@@ -289,22 +307,22 @@ void System::compute_forces(bool update_history) {
     const int fb = params.wind.feedback_period;
     const bool bin_drag = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
     double drag_sum = 0.0, ground_sum = 0.0;
+    if (finish_step) {
+        ++steps;
+        time = steps * params.dt;
+    }
 
 #pragma omp parallel reduction(+ : drag_sum, ground_sum)
     {
-        const int tid = thread_id();
-#ifdef _OPENMP
-        const int nth = omp_get_num_threads();
-#else
-        const int nth = 1;
-#endif
+        const int tid = thread_id(), nth = num_threads();
         // Phase 1: every list entry (pair_kernel.hpp), split evenly between threads.
         pair_forces(pk, e * tid / nth, e * (tid + 1) / nth);
 #pragma omp barrier
         // Phase 2: each grain's own forces (gravity, damping, drag, floor) plus
         // the sum over its entries: +F on the owner, -F on the partner (Newton
         // III); the torque on either is -R n x F_t (SI Eq. 6).
-        const int lo = (int)((int64_t)n * tid / nth), hi = (int)((int64_t)n * (tid + 1) / nth);
+        int lo, hi;
+        grain_range(n, tid, nth, lo, hi);
         double* hist = nullptr;
         if (bin_drag) {
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
@@ -393,6 +411,13 @@ void System::compute_forces(bool update_history) {
             tz[i] = t2 - ri * n2;
             contacts[i] = nc;
         }
+        if (finish_step) {
+            // The second half kick, then hop tracking on the new velocities
+            // and contacts; these grains' forces were summed just above.
+            kick_range(0.5 * params.dt, lo, hi);
+            for (int i = lo; i < hi; ++i)
+                if (!frozen[i]) track_hop(i);
+        }
     }
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;
@@ -405,15 +430,10 @@ void System::compute_forces(bool update_history) {
 }
 
 void System::advance(int64_t n_steps) {
-    const double h = 0.5 * params.dt;
     const auto& mp = params.measure;
     for (int64_t s = 0; s < n_steps; ++s) {
-        kick(h, false);
-        rebuild_if_moved(drift());
-        compute_forces();
-        ++steps;
-        time = steps * params.dt;
-        kick(h, true);  // and hop tracking on the new velocities and contacts
+        rebuild_if_moved(kick_and_drift());
+        compute_forces(true, true);  // and the second half kick and hop tracking
         if (params.wind.enabled && steps % params.wind.bed_height_period == 0) update_bed_height();
         if (steps % mp.sample_period == 0) sample_scalars();
         if (steps % mp.profile_period == 0) sample_profiles();

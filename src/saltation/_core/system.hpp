@@ -90,9 +90,15 @@ public:
 
 private:
     void validate() const;
-    void compute_forces(bool update_history = true);
-    void kick(double half_dt, bool track_hops);
-    double drift();  // returns the largest squared displacement since the last list build
+    // Forces and torques at the current positions; update_history advances
+    // the tangential histories by dt; finish_step then ends the time step
+    // (clock, second half kick, hop tracking).
+    void compute_forces(bool update_history, bool finish_step);
+    // First half kick and drift; returns the largest squared displacement
+    // since the last list build.
+    double kick_and_drift();
+    void kick_range(double half_dt, int lo, int hi);
+    double drift_range(int lo, int hi);
     void ensure_neighbors();
     void rebuild_if_moved(double max_disp2);
     double choose_skin() const;
