@@ -16,13 +16,15 @@ nanobind_add_module(_core NB_STATIC NOSTRIP
   src/saltation/_core/system.cpp
   src/saltation/_core/neighbors.cpp
   src/saltation/_core/pair_kernel.cpp
+  src/saltation/_core/drag_kernel.cpp
   src/saltation/_core/wind.cpp)
 target_compile_options(_core PRIVATE -O3 -fno-math-errno)
 target_link_libraries(_core PRIVATE OpenMP::OpenMP_CXX)
 install(TARGETS _core LIBRARY DESTINATION saltation)
-# The pair kernel relies on hardware gathers, which GCC's generic tuning avoids;
-# tuning changes instruction choice only, so the baseline clone still runs on
-# any x86-64 (see pair_kernel.cpp).
+# The kernels rely on hardware gathers and 512-bit vectors, which GCC's generic
+# tuning avoids; tuning changes instruction choice only, so the baseline clone
+# still runs on any x86-64 (see pair_kernel.hpp).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  set_source_files_properties(src/saltation/_core/pair_kernel.cpp PROPERTIES COMPILE_OPTIONS "-mtune=icelake-server;-mprefer-vector-width=512")
+  set_source_files_properties(src/saltation/_core/pair_kernel.cpp src/saltation/_core/drag_kernel.cpp
+    PROPERTIES COMPILE_OPTIONS "-mtune=icelake-server;-mprefer-vector-width=512")
 endif()

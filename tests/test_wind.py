@@ -41,6 +41,37 @@ def test_terminal_velocity_matches_cheng():
     assert -s.velocities[0, 2] == pytest.approx(v_t, rel=0.01)
 
 
+def test_drag_force_is_eq1_in_the_log_law():
+    """The drag on grains of several sizes, at relative speeds from 1e-6 to
+    10 m/s above and below h0, in the fixed profile of Eq. 2: equal to
+    -(pi d^2/8) rho_f C_d |v_r| v_r with Cheng's C_d to 1e-11 (the core takes
+    |v_r|^(2/3) from its own multiply-only cube root; the forces are read
+    after one step of 1e-15 s, which moves the velocities by ~1e-13)."""
+    rng = np.random.default_rng(7)
+    n = 25  # on a 5 x 5 grid 2 d_m apart: no contacts
+    p = wind_params(feedback=False)
+    p.dt = 1e-15
+    p.floor = False
+    p.gravity = 0.0
+    ix, iy = np.divmod(np.arange(n), 5)
+    pos = np.column_stack([(ix + 0.5) * 2 * D_M, (iy + 0.5) * 2 * D_M,
+                           rng.uniform(1, 60, n) * D_M])
+    diam = rng.uniform(0.6, 1.4, n) * D_M
+    speed = 10.0 ** rng.uniform(-6, 1, n)
+    direction = rng.normal(size=(n, 3))
+    vel = direction / np.linalg.norm(direction, axis=1)[:, None] * speed[:, None]
+    s = system(p, pos, diam, vel=vel)
+    s.advance(1)
+    u = np.where(pos[:, 2] > s.h0, 0.4 / KAPPA * np.log((pos[:, 2] - s.h0 + p.wind.z0) / p.wind.z0), 0.0)
+    vr = vel - np.column_stack([u, np.zeros(n), np.zeros(n)])
+    vmag = np.linalg.norm(vr, axis=1)
+    re = RHO_F * vmag * diam / MU_F
+    cd = ((32 / re) ** (2 / 3) + 1) ** 1.5
+    expected = -(np.pi * diam**2 / 8 * RHO_F * cd * vmag)[:, None] * vr
+    rel = np.linalg.norm(s.forces - expected, axis=1) / np.linalg.norm(expected, axis=1)
+    assert rel.max() < 1e-11
+
+
 def test_profile_without_grains_is_the_log_law():
     p = wind_params()
     s = system(p, [[5 * D_M, 5 * D_M, 0.5 * D_M]], [D_M])

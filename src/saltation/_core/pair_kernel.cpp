@@ -5,15 +5,6 @@
 
 namespace saltation {
 
-// One body, compiled for AVX-512, AVX2 and baseline x86-64 and chosen when the
-// library loads (GCC function multi-versioning); other compilers build the
-// baseline only.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define SALTATION_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-#else
-#define SALTATION_CLONES
-#endif
-
 SALTATION_CLONES
 void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1) {
     // Local restrict copies: the stores below cannot alias the inputs.

@@ -8,6 +8,15 @@
 #pragma once
 #include <cstdint>
 
+// A kernel marked SALTATION_CLONES is compiled for AVX-512, AVX2 and baseline
+// x86-64, and one is chosen when the library loads (GCC function
+// multi-versioning); other compilers build the baseline only.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define SALTATION_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define SALTATION_CLONES
+#endif
+
 namespace saltation {
 
 struct PairKernelArgs {

@@ -1,5 +1,7 @@
 #include "system.hpp"
 
+#include "drag_kernel.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -92,6 +94,8 @@ void System::resize_per_grain() {
     inv_inertia.resize(n);
     drag_a_.resize(n);
     drag_k_.resize(n);
+    drag_rx_.resize(params.wind.enabled ? n : 0);
+    drag_fac_.resize(params.wind.enabled ? n : 0);
     for (int i = 0; i < n; ++i) {
         // I = m d^2 / 10 (solid sphere, DESIGN §2.1)
         const double d = 2.0 * radius[i];
@@ -328,6 +332,12 @@ void System::compute_forces(bool update_history, bool finish_step) {
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
             std::fill(hist, hist + hist_cells, 0.0);
         }
+        if (wind_on) {
+            // Eq. 1 for this thread's grains, the drag factors in one vectorised loop.
+            for (int i = lo; i < hi; ++i) drag_rx_[i] = vx[i] - wind.velocity(z[i]);
+            drag_factors({drag_a_.data(), drag_k_.data(), drag_rx_.data(), vy, vz, drag_fac_.data()},
+                         lo, hi);
+        }
         for (int i = lo; i < hi; ++i) {
             if (frozen[i]) {
                 fx[i] = fy[i] = fz[i] = 0.0;
@@ -344,10 +354,8 @@ void System::compute_forces(bool update_history, bool finish_step) {
 
             if (wind_on) {
                 // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
-                const double rx = vx[i] - wind.velocity(z[i]);
-                const double v2 = rx * rx + vy[i] * vy[i] + vz[i] * vz[i];
-                const double fac = drag_factor({drag_a_[i], drag_k_[i]}, v2);
-                const double dx = -fac * rx;
+                const double fac = drag_fac_[i];
+                const double dx = -fac * drag_rx_[i];
                 f0 += dx;
                 f1 -= fac * vy[i];
                 f2 -= fac * vz[i];
@@ -650,7 +658,8 @@ double System::potential_energy() const {
 size_t System::memory_bytes() const {
     size_t b = 0;
     for (const auto* v : {&pos, &vel, &omega, &force, &torque, &radius, &mass, &inv_mass,
-                          &inv_inertia, &floor_history, &liftoff, &drag_a_, &drag_k_})
+                          &inv_inertia, &floor_history, &liftoff, &drag_a_, &drag_k_, &drag_rx_,
+                          &drag_fac_})
         b += v->capacity() * sizeof(double);
     b += frozen.capacity() + airborne.capacity();
     b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);

@@ -107,6 +107,8 @@ private:
     void track_hop(int i);
     void resize_per_grain();
     std::vector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
+    // Per grain, wind on only: v_x - u(z) and the drag factor of the last force pass.
+    std::vector<double> drag_rx_, drag_fac_;
     // Pair kernel output per list entry (pair_kernel.hpp): 6 blocks of force
     // and n x F_t, and the overlap flags.
     std::vector<double> pair_out_;
