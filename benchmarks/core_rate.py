@@ -1,6 +1,7 @@
 """Seconds per particle-step of the installed core on a fixed state, 1 and 2 threads.
 
-    python benchmarks/core_rate.py LABEL [--state settled|saltating]
+    python benchmarks/core_rate.py LABEL [--state settled|saltating] [--threads N ...]
+                                   [--core PATH]
 
 settled: the 20 x 8 d_m, delta0 = 15 d_m bed (2 644 grains), poured once and
 cached in beds/, contacts only. saltating: that bed under the wind at
@@ -12,6 +13,15 @@ steps after 1 000 warm-up steps and prints the best and the median repeat
 (this shared machine's run-to-run spread is up to 30 %; the best repeat is
 the least disturbed). Used to compare builds of different commits
 (docs/benchmarks/README.md).
+
+--core PATH loads the core from a built extension module (for instance the
+_core*.so of `pip install --no-deps --target DIR` from a worktree of another
+commit) in place of the installed one. This machine's speed drifts by up to
+50 % between runs minutes apart, so two builds are best compared at the same
+time, one per core, then with the cores swapped:
+
+    taskset -c 0 python benchmarks/core_rate.py A --threads 1 --core A.so &
+    taskset -c 1 python benchmarks/core_rate.py B --threads 1 --core B.so; wait
 """
 
 import os
@@ -19,17 +29,35 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no idle BLAS threads beside ours
 
 import argparse
+import importlib.util
 import statistics
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from saltation import _core
-from saltation.bed import bed_for
-from saltation.engine import system_params
-from saltation.scenario import Bed, Box, Scenario
-from states import saltating_state, system_from_state
+
+def load_core(path: str):
+    """The extension module at `path`, installed as saltation._core."""
+    spec = importlib.util.spec_from_file_location("saltation._core", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["saltation._core"] = module
+    spec.loader.exec_module(module)
+    import saltation
+
+    saltation._core = module
+    return module
+
+
+if "--core" in sys.argv:  # before anything imports the installed core
+    load_core(sys.argv[sys.argv.index("--core") + 1])
+
+from saltation import _core  # noqa: E402
+from saltation.bed import bed_for  # noqa: E402
+from saltation.engine import system_params  # noqa: E402
+from saltation.scenario import Bed, Box, Scenario  # noqa: E402
+from states import saltating_state, system_from_state  # noqa: E402
 
 SCN = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=100), bed=Bed(delta0_dm=15))
 SALTATING = Path("beds/saltating.npz")
@@ -56,6 +84,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("label", nargs="?", default="this build")
     ap.add_argument("--state", choices=("settled", "saltating"), default="settled")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--core", help="path of a built _core extension module to time instead")
     a = ap.parse_args()
     if a.state == "settled":
         bed = bed_for(SCN)
@@ -65,7 +95,7 @@ def main():
     else:
         st = cached_saltating_state()
         params = wind_params()
-    for threads in (1, 2):
+    for threads in a.threads:
         _core.set_num_threads(threads)
         s = system_from_state(params, st, SCN.grains.density)
         s.advance(1000)

@@ -1,7 +1,6 @@
 // The Eq. 1 drag factors of many grains as one vectorised loop (the
 // multiply-only cube root of wind.hpp makes it vectorisable).
 #pragma once
-#include <cstdint>
 
 namespace saltation {
 

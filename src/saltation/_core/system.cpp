@@ -1,11 +1,11 @@
 #include "system.hpp"
 
-#include "drag_kernel.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+
+#include "drag_kernel.hpp"
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -263,10 +263,15 @@ double System::kick_and_drift() {
     return m;
 }
 
-void System::compute_forces(bool update_history, bool finish_step) {
-    const double* x = pos.data();
-    const double* y = x + n;
-    const double* z = y + n;
+// Phase 2 of a force pass for grains [lo, hi): each grain's own forces
+// (gravity, damping, drag, floor) plus the sum over its entries: +F on the
+// owner, -F on the partner (Newton III); the torque on either is -R n x F_t
+// (SI Eq. 6). Compiled once with and once without the wind, so that the
+// bed at rest runs a loop with no drag code in it.
+template <bool kWind>
+void System::sum_forces(int lo, int hi, bool update_history, double* hist, double& drag_sum,
+                        double& ground_sum) {
+    const double* z = pos.data() + 2 * (size_t)n;
     const double* vx = vel.data();
     const double* vy = vx + n;
     const double* vz = vy + n;
@@ -281,11 +286,124 @@ void System::compute_forces(bool update_history, bool finish_step) {
     double* tz = ty + n;
     const auto& cp = params.contact;
     const bool rest = cp.use_restitution;
+    const double cn_scale = rest ? 1.0 : cp.gamma_n, ct_scale = rest ? 1.0 : cp.gamma_t;
+    const double dt = update_history ? params.dt : 0.0;
+    const double g = params.gravity, visc = params.viscous_damping;
+    const bool floor = params.floor;
+    const int64_t e = neighbors.entries();
+    const double* pf = pair_out_.data();
+    const int32_t* touching = touching_.data();
+    const int64_t* own = neighbors.start.data();
+    const int64_t* rev = neighbors.rev_start.data();
+    const int32_t* rev_entry = neighbors.rev_entry.data();
+    const uint8_t* to_frozen = neighbors.to_frozen.data();
+    if constexpr (kWind) {
+        // Eq. 1 for these grains, the drag factors in one vectorised loop.
+        for (int i = lo; i < hi; ++i) drag_rx_[i] = vx[i] - wind.velocity(z[i]);
+        drag_factors({drag_a_.data(), drag_k_.data(), drag_rx_.data(), vy, vz, drag_fac_.data()},
+                     lo, hi);
+    }
+    double drag = 0.0, ground = 0.0;
+    for (int i = lo; i < hi; ++i) {
+        if (frozen[i]) {
+            fx[i] = fy[i] = fz[i] = 0.0;
+            tx[i] = ty[i] = tz[i] = 0.0;
+            contacts[i] = 0;
+            continue;
+        }
+        const double mi = mass[i], ri = radius[i];
+        double f0 = -visc * mi * vx[i], f1 = -visc * mi * vy[i], f2 = -mi * g - visc * mi * vz[i];
+        // Global viscous damping (bed preparation only) on translation and rotation.
+        const double vi = visc / inv_inertia[i];
+        double t0 = -vi * wx[i], t1 = -vi * wy[i], t2 = -vi * wz[i];
+        int nc = 0;
+
+        if constexpr (kWind) {
+            // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
+            const double fac = drag_fac_[i];
+            const double dx = -fac * drag_rx_[i];
+            f0 += dx;
+            f1 -= fac * vy[i];
+            f2 -= fac * vz[i];
+            drag += dx;
+            if (hist) {
+                const int c = wind.cell_of(z[i]);
+                if (c >= 0) hist[c] += dx;
+            }
+        }
+
+        if (floor) {
+            double* xs = &floor_history[3 * (size_t)i];
+            const double overlap = ri - z[i];
+            if (overlap > 0.0) {
+                // mobile-floor: m_eff = m_i (SI §S1.2)
+                const double coef = rest ? damping_factor_ * std::sqrt(mi) : mi;
+                const ContactForce cf = contact_force(
+                    {0.0, 0.0, 1.0}, overlap, {vx[i], vy[i], vz[i]},
+                    {ri * wx[i], ri * wy[i], ri * wz[i]}, cp.kn, cp.kt, cp.mu,
+                    {cn_scale * coef, ct_scale * coef}, dt, {xs[0], xs[1], xs[2]});
+                if (update_history) xs[0] = cf.xi.x, xs[1] = cf.xi.y, xs[2] = cf.xi.z;
+                f0 += cf.force.x;
+                f1 += cf.force.y;
+                f2 += cf.force.z;
+                t0 -= ri * cf.n_x_ft.x;
+                t1 -= ri * cf.n_x_ft.y;
+                t2 -= ri * cf.n_x_ft.z;
+                ground += cf.force.x;
+                nc = 1;
+            } else if (update_history) {
+                xs[0] = xs[1] = xs[2] = 0.0;
+            }
+        }
+
+        double n0 = 0.0, n1 = 0.0, n2 = 0.0;
+        for (int64_t k = own[i]; k < own[i + 1]; ++k) {
+            f0 += pf[k];
+            f1 += pf[e + k];
+            f2 += pf[2 * e + k];
+            n0 += pf[3 * e + k];
+            n1 += pf[4 * e + k];
+            n2 += pf[5 * e + k];
+            nc += touching[k];
+            if (to_frozen[k]) ground += pf[k];
+        }
+        for (int64_t m = rev[i]; m < rev[i + 1]; ++m) {
+            const int64_t k = rev_entry[m];
+            f0 -= pf[k];
+            f1 -= pf[e + k];
+            f2 -= pf[2 * e + k];
+            n0 += pf[3 * e + k];
+            n1 += pf[4 * e + k];
+            n2 += pf[5 * e + k];
+            nc += touching[k];
+        }
+        fx[i] = f0;
+        fy[i] = f1;
+        fz[i] = f2;
+        tx[i] = t0 - ri * n0;
+        ty[i] = t1 - ri * n1;
+        tz[i] = t2 - ri * n2;
+        contacts[i] = nc;
+    }
+    drag_sum += drag;
+    ground_sum += ground;
+}
+
+void System::compute_forces(bool update_history, bool finish_step) {
+    const double* x = pos.data();
+    const double* y = x + n;
+    const double* z = y + n;
+    const double* vx = vel.data();
+    const double* vy = vx + n;
+    const double* vz = vy + n;
+    const double* wx = omega.data();
+    const double* wy = wx + n;
+    const double* wz = wy + n;
+    const auto& cp = params.contact;
+    const bool rest = cp.use_restitution;
     // Damping of a contact from its coefficient (see fill_pair_coefficients).
     const double cn_scale = rest ? 1.0 : cp.gamma_n, ct_scale = rest ? 1.0 : cp.gamma_t;
     const double dt = update_history ? params.dt : 0.0;  // history increment v_t dt
-    const double g = params.gravity, visc = params.viscous_damping;
-    const bool floor = params.floor;
 
     const int64_t e = neighbors.entries();
     pair_out_.resize(6 * (size_t)e);
@@ -299,12 +417,6 @@ void System::compute_forces(bool update_history, bool finish_step) {
                             neighbors.history.data(),
                             update_history ? neighbors.history.data() : history_scratch.data(),
                             pair_out_.data(), touching_.data()};
-    const double* pf = pair_out_.data();
-    const int32_t* touching = touching_.data();
-    const int64_t* own = neighbors.start.data();
-    const int64_t* rev = neighbors.rev_start.data();
-    const int32_t* rev_entry = neighbors.rev_entry.data();
-    const uint8_t* to_frozen = neighbors.to_frozen.data();
 
     const bool wind_on = params.wind.enabled;
     const int hist_cells = wind.cells();
@@ -322,9 +434,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
         // Phase 1: every list entry (pair_kernel.hpp), split evenly between threads.
         pair_forces(pk, e * tid / nth, e * (tid + 1) / nth);
 #pragma omp barrier
-        // Phase 2: each grain's own forces (gravity, damping, drag, floor) plus
-        // the sum over its entries: +F on the owner, -F on the partner (Newton
-        // III); the torque on either is -R n x F_t (SI Eq. 6).
+        // Phase 2: the per-grain totals (sum_forces).
         int lo, hi;
         grain_range(n, tid, nth, lo, hi);
         double* hist = nullptr;
@@ -332,93 +442,8 @@ void System::compute_forces(bool update_history, bool finish_step) {
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
             std::fill(hist, hist + hist_cells, 0.0);
         }
-        if (wind_on) {
-            // Eq. 1 for this thread's grains, the drag factors in one vectorised loop.
-            for (int i = lo; i < hi; ++i) drag_rx_[i] = vx[i] - wind.velocity(z[i]);
-            drag_factors({drag_a_.data(), drag_k_.data(), drag_rx_.data(), vy, vz, drag_fac_.data()},
-                         lo, hi);
-        }
-        for (int i = lo; i < hi; ++i) {
-            if (frozen[i]) {
-                fx[i] = fy[i] = fz[i] = 0.0;
-                tx[i] = ty[i] = tz[i] = 0.0;
-                contacts[i] = 0;
-                continue;
-            }
-            const double mi = mass[i], ri = radius[i];
-            double f0 = -visc * mi * vx[i], f1 = -visc * mi * vy[i], f2 = -mi * g - visc * mi * vz[i];
-            // Global viscous damping (bed preparation only) on translation and rotation.
-            const double vi = visc / inv_inertia[i];
-            double t0 = -vi * wx[i], t1 = -vi * wy[i], t2 = -vi * wz[i];
-            int nc = 0;
-
-            if (wind_on) {
-                // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
-                const double fac = drag_fac_[i];
-                const double dx = -fac * drag_rx_[i];
-                f0 += dx;
-                f1 -= fac * vy[i];
-                f2 -= fac * vz[i];
-                drag_sum += dx;
-                if (hist) {
-                    const int c = wind.cell_of(z[i]);
-                    if (c >= 0) hist[c] += dx;
-                }
-            }
-
-            if (floor) {
-                double* xs = &floor_history[3 * (size_t)i];
-                const double overlap = ri - z[i];
-                if (overlap > 0.0) {
-                    // mobile-floor: m_eff = m_i (SI §S1.2)
-                    const double coef = rest ? damping_factor_ * std::sqrt(mi) : mi;
-                    const ContactForce cf = contact_force(
-                        {0.0, 0.0, 1.0}, overlap, {vx[i], vy[i], vz[i]},
-                        {ri * wx[i], ri * wy[i], ri * wz[i]}, cp.kn, cp.kt, cp.mu,
-                        {cn_scale * coef, ct_scale * coef}, dt, {xs[0], xs[1], xs[2]});
-                    if (update_history) xs[0] = cf.xi.x, xs[1] = cf.xi.y, xs[2] = cf.xi.z;
-                    f0 += cf.force.x;
-                    f1 += cf.force.y;
-                    f2 += cf.force.z;
-                    t0 -= ri * cf.n_x_ft.x;
-                    t1 -= ri * cf.n_x_ft.y;
-                    t2 -= ri * cf.n_x_ft.z;
-                    ground_sum += cf.force.x;
-                    nc = 1;
-                } else if (update_history) {
-                    xs[0] = xs[1] = xs[2] = 0.0;
-                }
-            }
-
-            double n0 = 0.0, n1 = 0.0, n2 = 0.0;
-            for (int64_t k = own[i]; k < own[i + 1]; ++k) {
-                f0 += pf[k];
-                f1 += pf[e + k];
-                f2 += pf[2 * e + k];
-                n0 += pf[3 * e + k];
-                n1 += pf[4 * e + k];
-                n2 += pf[5 * e + k];
-                nc += touching[k];
-                if (to_frozen[k]) ground_sum += pf[k];
-            }
-            for (int64_t m = rev[i]; m < rev[i + 1]; ++m) {
-                const int64_t k = rev_entry[m];
-                f0 -= pf[k];
-                f1 -= pf[e + k];
-                f2 -= pf[2 * e + k];
-                n0 += pf[3 * e + k];
-                n1 += pf[4 * e + k];
-                n2 += pf[5 * e + k];
-                nc += touching[k];
-            }
-            fx[i] = f0;
-            fy[i] = f1;
-            fz[i] = f2;
-            tx[i] = t0 - ri * n0;
-            ty[i] = t1 - ri * n1;
-            tz[i] = t2 - ri * n2;
-            contacts[i] = nc;
-        }
+        if (wind_on) sum_forces<true>(lo, hi, update_history, hist, drag_sum, ground_sum);
+        else sum_forces<false>(lo, hi, update_history, hist, drag_sum, ground_sum);
         if (finish_step) {
             // The second half kick, then hop tracking on the new velocities
             // and contacts; these grains' forces were summed just above.

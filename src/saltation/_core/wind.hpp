@@ -48,7 +48,8 @@ inline DragCoefficients drag_coefficients(double d, double rho_f, double mu_f) {
 // grains vectorises (libm's cbrt does not): r = x^(-1/3) from a bit-level
 // seed, b/3 taken as the series b/4 + b/16 + ... (largest seed error 3.4 %),
 // then four Newton steps r <- r (4 - x r^3) / 3, and x^(1/3) = x r^2.
-// Largest error measured over 1e-300..1e300: 6 ulp (7.8e-16 relative); 0 -> 0.
+// Largest error measured against libm over 1e-300..1e300: 9 ulp (1.1e-15
+// relative); 0 -> 0.
 SALTATION_INLINE double cbrt_nonneg(double x) {
     uint64_t b;
     std::memcpy(&b, &x, sizeof b);
