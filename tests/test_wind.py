@@ -44,9 +44,10 @@ def test_terminal_velocity_matches_cheng():
 def test_drag_force_is_eq1_in_the_log_law():
     """The drag on grains of several sizes, at relative speeds from 1e-6 to
     10 m/s above and below h0, in the fixed profile of Eq. 2: equal to
-    -(pi d^2/8) rho_f C_d |v_r| v_r with Cheng's C_d to 1e-11 (the core takes
-    |v_r|^(2/3) from its own multiply-only cube root; the forces are read
-    after one step of 1e-15 s, which moves the velocities by ~1e-13)."""
+    -(pi d^2/8) rho_f C_d |v_r| v_r with Cheng's C_d to 1e-12 (the core takes
+    |v_r|^(2/3) from its own multiply-only cube root, good to 9 ulp). The
+    forces are those of one step of 1e-15 s, evaluated at the half-step
+    velocity, which is recovered from the end-of-step velocity."""
     rng = np.random.default_rng(7)
     n = 25  # on a 5 x 5 grid 2 d_m apart: no contacts
     p = wind_params(feedback=False)
@@ -61,15 +62,20 @@ def test_drag_force_is_eq1_in_the_log_law():
     direction = rng.normal(size=(n, 3))
     vel = direction / np.linalg.norm(direction, axis=1)[:, None] * speed[:, None]
     s = system(p, pos, diam, vel=vel)
+    s.h0 = 20 * D_M  # about a third of the grains below it, in still air
     s.advance(1)
-    u = np.where(pos[:, 2] > s.h0, 0.4 / KAPPA * np.log((pos[:, 2] - s.h0 + p.wind.z0) / p.wind.z0), 0.0)
-    vr = vel - np.column_stack([u, np.zeros(n), np.zeros(n)])
+    above = pos[:, 2] > s.h0
+    assert 0 < above.sum() < n
+    zr = np.maximum(pos[:, 2] - s.h0, 0.0)
+    u = np.where(above, p.wind.ustar / KAPPA * np.log((zr + p.wind.z0) / p.wind.z0), 0.0)
+    v_half = s.velocities - 0.5 * p.dt * s.forces / mass_of(diam)[:, None]
+    vr = v_half - np.column_stack([u, np.zeros(n), np.zeros(n)])
     vmag = np.linalg.norm(vr, axis=1)
     re = RHO_F * vmag * diam / MU_F
     cd = ((32 / re) ** (2 / 3) + 1) ** 1.5
     expected = -(np.pi * diam**2 / 8 * RHO_F * cd * vmag)[:, None] * vr
     rel = np.linalg.norm(s.forces - expected, axis=1) / np.linalg.norm(expected, axis=1)
-    assert rel.max() < 1e-11
+    assert rel.max() < 1e-12
 
 
 def test_profile_without_grains_is_the_log_law():
