@@ -448,8 +448,9 @@ void System::compute_forces(bool update_history, bool finish_step) {
             // The second half kick, then hop tracking on the new velocities
             // and contacts; these grains' forces were summed just above.
             kick_range(0.5 * params.dt, lo, hi);
+            // Only a grain in flight, or one with no contact, has a hop to track.
             for (int i = lo; i < hi; ++i)
-                if (!frozen[i]) track_hop(i);
+                if (!frozen[i] && (airborne[i] || contacts[i] == 0)) track_hop(i);
         }
     }
     last_drag_x = drag_sum;
