@@ -23,8 +23,17 @@ target_link_libraries(_core PRIVATE OpenMP::OpenMP_CXX)
 install(TARGETS _core LIBRARY DESTINATION saltation)
 # The kernels rely on hardware gathers and 512-bit vectors, which GCC's generic
 # tuning avoids; tuning changes instruction choice only, so the baseline clone
-# still runs on any x86-64 (see pair_kernel.hpp).
+# still runs on any x86-64 (see drag_kernel.cpp).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  set_source_files_properties(src/saltation/_core/pair_kernel.cpp src/saltation/_core/drag_kernel.cpp
+  set_source_files_properties(src/saltation/_core/drag_kernel.cpp
     PROPERTIES COMPILE_OPTIONS "-mtune=icelake-server;-mprefer-vector-width=512")
+  # The AVX-512 and AVX2 pair kernels, each called only on CPUs that have it
+  # (pair_kernel.cpp).
+  target_sources(_core PRIVATE src/saltation/_core/pair_kernel_avx512.cpp
+                               src/saltation/_core/pair_kernel_avx2.cpp)
+  set_source_files_properties(src/saltation/_core/pair_kernel_avx512.cpp
+    PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-mtune=icelake-server;-mprefer-vector-width=512")
+  set_source_files_properties(src/saltation/_core/pair_kernel_avx2.cpp
+    PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
+  target_compile_definitions(_core PRIVATE SALTATION_AVX512_KERNEL SALTATION_AVX2_KERNEL)
 endif()

@@ -74,6 +74,11 @@ NB_MODULE(_core, m) {
         omp_set_num_threads(k);
 #endif
     });
+    m.def("pair_kernels", &saltation::pair_kernel_variants,
+          "Instruction-set variants of the pair kernel this CPU runs, widest first.");
+    m.def("pair_kernel", &saltation::pair_kernel_variant, "The pair kernel variant in use.");
+    m.def("set_pair_kernel", &saltation::set_pair_kernel_variant, "name"_a,
+          "Use another pair kernel variant (same forces to rounding; for tests and benchmarks).");
     m.def("get_max_threads", []() {
 #ifdef _OPENMP
         return omp_get_max_threads();

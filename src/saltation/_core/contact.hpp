@@ -20,13 +20,12 @@
 
 namespace saltation {
 
-struct Vec3 {
-    double x, y, z;
-};
+// Lane types for the contact law. The law below is written once, as a
+// template over a "lanes" type L: L::T is one double per lane (double itself
+// for the scalar floor contact, a SIMD vector in pair_kernel_avx512.cpp),
+// L::M a condition per lane, and L supplies the few operations that are not
+// plain arithmetic.
 
-SALTATION_INLINE Vec3 cross(const Vec3& a, const Vec3& b) {
-    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
-}
 // 1/sqrt(x) for a positive normal double, to within 2 ulp: the bit-level
 // seed refined by four Newton steps (largest relative error measured over
 // 1e-30..1e20: 3.4e-2, 1.8e-3, 4.6e-6, 3.2e-11, 4.4e-16). Unlike 1/std::sqrt
@@ -42,65 +41,104 @@ SALTATION_INLINE double rsqrt(double x) {
     return y;
 }
 
-SALTATION_INLINE double dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+// One lane: plain doubles.
+struct ScalarLanes {
+    using T = double;
+    using M = bool;
+    static SALTATION_INLINE T splat(double s) { return s; }
+    static SALTATION_INLINE T select(M c, T a, T b) { return c ? a : b; }
+    static SALTATION_INLINE T abs(T a) { return std::fabs(a); }
+    static SALTATION_INLINE T rsqrt(T a) { return saltation::rsqrt(a); }
+};
+
+template <class T>
+struct Vec3T {
+    T x, y, z;
+};
+using Vec3 = Vec3T<double>;
+
+template <class T>
+SALTATION_INLINE Vec3T<T> cross(const Vec3T<T>& a, const Vec3T<T>& b) {
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+
+template <class T>
+SALTATION_INLINE T dot(const Vec3T<T>& a, const Vec3T<T>& b) {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
 
 // Per-pair damping coefficients c (kg/s): the force is -c v.
-struct Damping {
-    double cn, ct;
+template <class T>
+struct DampingT {
+    T cn, ct;
 };
+using Damping = DampingT<double>;
 
 // Result of one contact evaluation, as seen by grain i.
-struct ContactForce {
-    Vec3 force;    // total contact force on i (N); -force acts on j
-    Vec3 n_x_ft;   // n x F_t (N); the torque on i is -R_i n x F_t, on j -R_j n x F_t (SI Eq. 6)
-    Vec3 xi;       // the updated tangential history (m)
+template <class T>
+struct ContactForceT {
+    Vec3T<T> force;   // total contact force on i (N); -force acts on j
+    Vec3T<T> n_x_ft;  // n x F_t (N); the torque on i is -R_i n x F_t, on j -R_j n x F_t (SI Eq. 6)
+    Vec3T<T> xi;      // the updated tangential history (m)
 };
+using ContactForce = ContactForceT<double>;
 
 // n: unit normal from j to i; overlap > 0 (m); vr = v_i - v_j (m/s);
 // wr = R_i w_i + R_j w_j (m/s, vector);
 // xi: tangential displacement history (m) before this evaluation.
 //
-// Written without branches (every condition is a select), so that the pair
-// kernel's loop over contacts vectorises (pair_kernel.cpp); the floor contact
-// uses the same function on one grain at a time.
-SALTATION_INLINE ContactForce contact_force(const Vec3& n, double overlap, const Vec3& vr, const Vec3& wr,
-                                  double kn, double kt, double mu,
-                                  const Damping& c, double dt, const Vec3& xi0) {
+// Written without branches (every condition is a select), so that one
+// evaluation can run on a vector of contacts (pair_kernel_avx512.cpp); the
+// floor contact uses it on one grain at a time (contact_force below).
+template <class L>
+SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
+    const Vec3T<typename L::T>& n, typename L::T overlap, const Vec3T<typename L::T>& vr,
+    const Vec3T<typename L::T>& wr, double kn, double kt, double mu,
+    const DampingT<typename L::T>& c, double dt, const Vec3T<typename L::T>& xi0) {
+    using T = typename L::T;
+    const T zero = L::splat(0.0), one = L::splat(1.0);
     // SI Eq. 3: normal spring-dashpot on the normal relative velocity.
-    const double vnn = dot(vr, n);
-    const double fn_mag = kn * overlap - c.cn * vnn;
+    const T vnn = dot(vr, n);
+    const T fn_mag = kn * overlap - c.cn * vnn;
 
     // Relative tangential velocity at the contact point, rotation included:
     // v_t = v_ij - v_n - (R_i w_i + R_j w_j) x n.
-    const Vec3 wxn = cross(wr, n);
-    const Vec3 vt{vr.x - vnn * n.x - wxn.x, vr.y - vnn * n.y - wxn.y, vr.z - vnn * n.z - wxn.z};
+    const Vec3T<T> wxn = cross(wr, n);
+    const Vec3T<T> vt{vr.x - vnn * n.x - wxn.x, vr.y - vnn * n.y - wxn.y, vr.z - vnn * n.z - wxn.z};
 
     // Keep the stored displacement in the current tangent plane: remove its
     // normal part p = xi - (xi.n) n and restore its magnitude (a rotation,
     // DESIGN §2.2): xi <- p |xi| / |p| = p |xi|^2 / sqrt(|xi|^2 |p|^2). A history
     // parallel to the normal (|p| = 0), or none, leaves no tangential part.
-    const double xin = dot(xi0, n);
-    const Vec3 p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
-    const double xi2 = dot(xi0, xi0), pp = dot(p, p);
-    const double s = pp > 0.0 ? xi2 * rsqrt(xi2 * pp) : 0.0;
-    const Vec3 xi{p.x * s + vt.x * dt, p.y * s + vt.y * dt, p.z * s + vt.z * dt};
+    const T xin = dot(xi0, n);
+    const Vec3T<T> p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
+    const T xi2 = dot(xi0, xi0), pp = dot(p, p);
+    const T s = L::select(pp > 0.0, xi2 * L::rsqrt(xi2 * pp), zero);
+    const Vec3T<T> xi{p.x * s + vt.x * dt, p.y * s + vt.y * dt, p.z * s + vt.z * dt};
 
     // SI Eq. 4 (LAMMPS form): F_t = -k_t xi - c_t v_t, capped at mu |F_n|.
-    Vec3 ft{-kt * xi.x - c.ct * vt.x, -kt * xi.y - c.ct * vt.y, -kt * xi.z - c.ct * vt.z};
-    const double ft2 = dot(ft, ft);
-    const double ft_max = mu * std::fabs(fn_mag);
-    const bool sliding = ft2 > ft_max * ft_max;
-    const double cap = sliding ? ft_max * rsqrt(ft2) : 1.0;
+    Vec3T<T> ft{-kt * xi.x - c.ct * vt.x, -kt * xi.y - c.ct * vt.y, -kt * xi.z - c.ct * vt.z};
+    const T ft2 = dot(ft, ft);
+    const T ft_max = mu * L::abs(fn_mag);
+    const typename L::M sliding = ft2 > ft_max * ft_max;
+    const T cap = L::select(sliding, ft_max * L::rsqrt(ft2), one);
     ft = {ft.x * cap, ft.y * cap, ft.z * cap};
     // Coulomb sliding: reset the history to match the capped force.
     const double inv_kt = kt > 0.0 ? 1.0 / kt : 0.0;
-    const Vec3 xi_slide{-(ft.x + c.ct * vt.x) * inv_kt, -(ft.y + c.ct * vt.y) * inv_kt,
-                        -(ft.z + c.ct * vt.z) * inv_kt};
+    const Vec3T<T> xi_slide{-(ft.x + c.ct * vt.x) * inv_kt, -(ft.y + c.ct * vt.y) * inv_kt,
+                            -(ft.z + c.ct * vt.z) * inv_kt};
 
     return {{fn_mag * n.x + ft.x, fn_mag * n.y + ft.y, fn_mag * n.z + ft.z},
             cross(n, ft),
-            {sliding ? xi_slide.x : xi.x, sliding ? xi_slide.y : xi.y,
-             sliding ? xi_slide.z : xi.z}};
+            {L::select(sliding, xi_slide.x, xi.x), L::select(sliding, xi_slide.y, xi.y),
+             L::select(sliding, xi_slide.z, xi.z)}};
+}
+
+// The contact law for one contact.
+SALTATION_INLINE ContactForce contact_force(const Vec3& n, double overlap, const Vec3& vr,
+                                            const Vec3& wr, double kn, double kt, double mu,
+                                            const Damping& c, double dt, const Vec3& xi0) {
+    return contact_force_lanes<ScalarLanes>(n, overlap, vr, wr, kn, kt, mu, c, dt, xi0);
 }
 
 }  // namespace saltation

@@ -1,7 +1,15 @@
 #include "drag_kernel.hpp"
 
-#include "pair_kernel.hpp"  // SALTATION_CLONES
 #include "wind.hpp"
+
+// Compiled for AVX-512, AVX2 and baseline x86-64, and one is chosen when the
+// library loads (GCC function multi-versioning); other compilers build the
+// baseline only.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define SALTATION_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define SALTATION_CLONES
+#endif
 
 namespace saltation {
 

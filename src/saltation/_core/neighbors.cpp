@@ -229,20 +229,26 @@ void NeighborList::index_pairs(int n, const uint8_t* frozen) {
     const int64_t e = entries();
     owner.resize(e);
     to_frozen.resize(e);
-    rev_start.assign(n + 1, 0);
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i)
         for (int64_t k = start[i]; k < start[i + 1]; ++k) {
             owner[k] = i;
             to_frozen[k] = frozen[index[k]];
         }
-    for (int64_t k = 0; k < e; ++k)
-        if (!to_frozen[k]) ++rev_start[index[k] + 1];
-    for (int i = 0; i < n; ++i) rev_start[i + 1] += rev_start[i];
-    rev_entry.resize(rev_start[n]);
-    std::vector<int64_t> fill(rev_start.begin(), rev_start.end() - 1);
-    for (int64_t k = 0; k < e; ++k)
-        if (!to_frozen[k]) rev_entry[fill[index[k]]++] = (int32_t)k;
+    // Equal shares of the entries, and the grains each share touches.
+#pragma omp parallel for schedule(static)
+    for (int p = 0; p < kPartitions; ++p) {
+        Partition& part = partitions[p];
+        part.k0 = e * p / kPartitions;
+        part.k1 = e * (p + 1) / kPartitions;
+        int lo = n, hi = 0;
+        for (int64_t k = part.k0; k < part.k1; ++k) {
+            lo = std::min({lo, owner[k], index[k]});
+            hi = std::max({hi, owner[k] + 1, index[k] + 1});
+        }
+        part.lo = std::min(lo, hi);
+        part.hi = hi;
+    }
 }
 
 std::vector<double> NeighborList::history_rows() const {
@@ -265,8 +271,7 @@ size_t NeighborList::memory_bytes() const {
     for (const auto& b : thread_buffer_) buffers += b.capacity() * sizeof(int32_t);
     return buffers + start.capacity() * sizeof(int64_t) + index.capacity() * sizeof(int32_t) +
            (history.capacity() + pair_coef.capacity() + ref_pos.capacity()) * sizeof(double) +
-           (owner.capacity() + rev_entry.capacity()) * sizeof(int32_t) + to_frozen.capacity() +
-           rev_start.capacity() * sizeof(int64_t) +
+           owner.capacity() * sizeof(int32_t) + to_frozen.capacity() +
            cell_of_.capacity() * sizeof(int64_t) + bucket_of_.capacity() * sizeof(uint32_t) +
            (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +
            sorted_pos_.capacity() * sizeof(double) + sorted_cell_.capacity() * sizeof(int64_t) +

@@ -45,15 +45,23 @@ public:
     int64_t builds = 0;
     double skin = 0.0;  // skin of the last build (m); valid while no grain moved > skin/2
     // Derived from start and index by index_pairs(): the grain owning each
-    // entry, whether its partner is frozen, and the reverse list (for each
-    // mobile grain j, the entries k with index[k] == j, in increasing k).
+    // entry, whether its partner is frozen, and the entries split into
+    // kPartitions fixed shares for the pair kernel (pair_kernel.hpp). A share
+    // is the entries [k0, k1); its owners and partners lie in the grains
+    // [lo, hi). The split depends on the list alone, never on the thread
+    // count, so neither do the force totals; it also bounds the threads the
+    // pair kernel can use.
+    static constexpr int kPartitions = 4;
+    struct Partition {
+        int64_t k0 = 0, k1 = 0;
+        int lo = 0, hi = 0;
+    };
     std::vector<int32_t> owner;
     std::vector<uint8_t> to_frozen;
-    std::vector<int64_t> rev_start;
-    std::vector<int32_t> rev_entry;
+    Partition partitions[kPartitions];
 
     int64_t entries() const { return (int64_t)index.size(); }
-    // Fill owner, to_frozen and the reverse list (after a build or a state load).
+    // Fill owner, to_frozen and the partitions (after a build or a state load).
     void index_pairs(int n, const uint8_t* frozen);
     // History as one row of 3 values per entry (the saved-state layout), and back.
     std::vector<double> history_rows() const;

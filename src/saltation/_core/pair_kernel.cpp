@@ -1,56 +1,99 @@
 #include "pair_kernel.hpp"
 
-#include "contact.hpp"
-#include "neighbors.hpp"
+#include <stdexcept>
+
+#include "pair_kernel_loop.hpp"
 
 namespace saltation {
 
-SALTATION_CLONES
-void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1) {
-    // Local restrict copies: the stores below cannot alias the inputs.
-    const double *__restrict x = a.x, *__restrict y = a.y, *__restrict z = a.z;
-    const double *__restrict vx = a.vx, *__restrict vy = a.vy, *__restrict vz = a.vz;
-    const double *__restrict wx = a.wx, *__restrict wy = a.wy, *__restrict wz = a.wz;
-    const double *__restrict rad = a.radius, *__restrict coef = a.pair_coef;
-    const int32_t *__restrict owner = a.owner, *__restrict index = a.index;
-    const int64_t e = a.entries;
-    const double* hin = a.history_in;
-    double* hout = a.history_out;  // may equal hin: same entry only
-    double* __restrict out = a.out;
-    int32_t* __restrict touching = a.touching;
-    const double lx = a.lx, ly = a.ly, kn = a.kn, kt = a.kt, mu = a.mu, dt = a.dt;
-    const double cn_scale = a.cn_scale, ct_scale = a.ct_scale;
-#pragma omp simd
-    for (int64_t k = k0; k < k1; ++k) {
-        const int i = owner[k], j = index[k];
-        const double dx = min_image(x[i] - x[j], lx);
-        const double dy = min_image(y[i] - y[j], ly);
-        const double dz = z[i] - z[j];
-        const double r2 = dx * dx + dy * dy + dz * dz;
-        const double ri = rad[i], rj = rad[j];
-        const double rsum = ri + rj;
-        const bool touch = r2 < rsum * rsum;
-        const double rinv = rsqrt(r2);
-        const double r = r2 * rinv;
-        const Vec3 nrm{dx * rinv, dy * rinv, dz * rinv};
-        const Vec3 vr{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]};
-        const Vec3 wr{ri * wx[i] + rj * wx[j], ri * wy[i] + rj * wy[j], ri * wz[i] + rj * wz[j]};
-        const double c = coef[k];
-        const ContactForce cf = contact_force(nrm, rsum - r, vr, wr, kn, kt, mu,
-                                              {cn_scale * c, ct_scale * c}, dt,
-                                              {hin[k], hin[e + k], hin[2 * e + k]});
-        // A pair that does not overlap exerts nothing and forgets its history.
-        hout[k] = touch ? cf.xi.x : 0.0;
-        hout[e + k] = touch ? cf.xi.y : 0.0;
-        hout[2 * e + k] = touch ? cf.xi.z : 0.0;
-        out[k] = touch ? cf.force.x : 0.0;
-        out[e + k] = touch ? cf.force.y : 0.0;
-        out[2 * e + k] = touch ? cf.force.z : 0.0;
-        out[3 * e + k] = touch ? cf.n_x_ft.x : 0.0;
-        out[4 * e + k] = touch ? cf.n_x_ft.y : 0.0;
-        out[5 * e + k] = touch ? cf.n_x_ft.z : 0.0;
-        touching[k] = touch ? 1 : 0;
+#ifdef SALTATION_AVX512_KERNEL
+void pair_forces_avx512(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows);
+#endif
+#ifdef SALTATION_AVX2_KERNEL
+void pair_forces_avx2(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows);
+#endif
+
+namespace {
+// One entry per iteration (any CPU).
+struct ScalarRowLanes : ScalarLanes {
+    static constexpr int W = 1;
+    using I = int32_t;
+    using O = I;
+    static I load_index(const int32_t* p, int) { return *p; }
+    static T gather(const double* base, I idx) { return base[idx]; }
+    static O owners(const int32_t* p, int) { return *p; }
+    static T gather_owners(const double* base, O i) { return base[i]; }
+    static I index_of(O i) { return i; }
+    static T load(const double* p, int) { return *p; }
+    static void store(double* p, int, T v) { *p = v; }
+    static M load_flags(const uint8_t* p, int) { return *p != 0; }
+    static void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int) {
+        double* ri = rows + (size_t)kRowWidth * i;
+        double* rj = rows + (size_t)kRowWidth * j;
+        for (int c = 0; c < kRowWidth; ++c) ri[c] += v[c];
+        for (int c = kRowFx; c <= kRowFz; ++c) rj[c] -= v[c];  // Newton III
+        for (int c = kRowNx; c <= kRowContacts; ++c) rj[c] += v[c];
     }
+};
+
+void pair_forces_scalar(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows) {
+    pair_rows<ScalarRowLanes>(a, k0, k1, rows);
+}
+
+using Kernel = void (*)(const PairKernelArgs&, int64_t, int64_t, double*);
+struct Variant {
+    const char* name;
+    Kernel kernel;
+    bool runs;  // this CPU has the instructions
+};
+
+std::vector<Variant> variants() {
+    std::vector<Variant> v;
+#ifdef SALTATION_AVX512_KERNEL
+    // AVX-512 F, DQ, BW and VL: the x86-64-v4 level the kernel is built for.
+    v.push_back({"avx512", pair_forces_avx512,
+                 __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+                     __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl")});
+#endif
+#ifdef SALTATION_AVX2_KERNEL
+    v.push_back({"avx2", pair_forces_avx2,
+                 __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")});
+#endif
+    v.push_back({"scalar", pair_forces_scalar, true});
+    return v;
+}
+
+const Variant* find_variant(const std::string& name) {
+    static const std::vector<Variant> all = variants();
+    for (const Variant& v : all)
+        if (v.runs && (name.empty() || name == v.name)) return &v;
+    return nullptr;
+}
+
+const Variant* chosen = find_variant("");  // the widest this CPU runs
+}  // namespace
+
+void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows) {
+    chosen->kernel(a, k0, k1, rows);
+}
+
+std::vector<std::string> pair_kernel_variants() {
+    std::vector<std::string> names;
+    for (const Variant& v : variants())
+        if (v.runs) names.push_back(v.name);
+    return names;
+}
+
+std::string pair_kernel_variant() { return chosen->name; }
+
+void set_pair_kernel_variant(const std::string& name) {
+    const Variant* v = name.empty() ? nullptr : find_variant(name);
+    if (!v) {
+        std::string ok;
+        for (const std::string& n : pair_kernel_variants()) ok += (ok.empty() ? "" : ", ") + n;
+        throw std::invalid_argument("pair kernel '" + name + "' cannot run here; this CPU runs: " + ok);
+    }
+    chosen = v;
 }
 
 }  // namespace saltation

@@ -1,43 +1,55 @@
 // The pair-contact kernel: the contact law (contact.hpp) over a range of
-// neighbour-list entries, one entry per lane of a vectorised loop.
+// neighbour-list entries, accumulated straight into per-grain rows.
 //
-// Each entry k (grain i = owner[k], partner j = index[k]) writes the force on
-// i and n x F_t to per-entry arrays; System then sums them per grain
-// (own entries with +, reverse entries with -), so no two lanes or threads
-// ever write the same grain and the result does not depend on the thread count.
+// Each entry k (grain i = owner[k], partner j = index[k]) adds its force on i
+// and n x F_t to row i and the opposite force (Newton III) and the same
+// n x F_t to row j, in the order of k. The entries are split into
+// NeighborList::kPartitions fixed partitions, each with rows of its own, and a
+// grain's total is the sum of its partition rows in partition order: no two
+// threads ever write one row, and the result does not depend on the thread
+// count.
 #pragma once
 #include <cstdint>
 
-// A kernel marked SALTATION_CLONES is compiled for AVX-512, AVX2 and baseline
-// x86-64, and one is chosen when the library loads (GCC function
-// multi-versioning); other compilers build the baseline only.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define SALTATION_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-#else
-#define SALTATION_CLONES
-#endif
+#include <string>
+#include <vector>
 
 namespace saltation {
+
+// One row per grain and partition (doubles): F_x, F_y, F_z on the grain (N);
+// the sum of n x F_t over its contacts (N; the torque is -R times it, SI Eq. 6);
+// the number of overlapping pairs; and the x-force from pairs with a frozen
+// partner (N, the ground's share of the grain-bed stress).
+constexpr int kRowWidth = 8;
+enum RowSlot { kRowFx, kRowFy, kRowFz, kRowNx, kRowNy, kRowNz, kRowContacts, kRowGroundFx };
 
 struct PairKernelArgs {
     // Grain state, SoA (m, m/s, rad/s, m).
     const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius;
     // Neighbour list entries.
     const int32_t *owner, *index;
-    const double* pair_coef;  // c_n (restitution mode) or m_eff (LAMMPS mode) per entry
-    int64_t entries;          // block stride of the history and output arrays
-    double lx, ly;            // periodic box lengths (m)
+    const uint8_t* to_frozen;  // 1 where the partner is frozen
+    const double* pair_coef;   // c_n (restitution mode) or m_eff (LAMMPS mode) per entry
+    int64_t entries;           // block stride of the history arrays
+    double lx, ly;             // periodic box lengths (m)
     double kn, kt, mu;
     // Damping per entry: c_n = cn_scale * pair_coef, c_t = ct_scale * pair_coef.
     double cn_scale, ct_scale;
-    double dt;                // history increment v_t dt; 0 leaves it unadvanced
-    const double* history_in; // 3 blocks of `entries`
-    double* history_out;      // may equal history_in (updated in place)
-    double* out;              // 6 blocks of `entries`: F_x, F_y, F_z on the owner, (n x F_t)_x, _y, _z (N)
-    int32_t* touching;        // 1 where the pair overlaps, else 0
+    double dt;                 // history increment v_t dt; 0 leaves it unadvanced
+    const double* history_in;  // 3 blocks of `entries`
+    double* history_out;       // may equal history_in (updated in place)
 };
 
-// Evaluate entries [k0, k1).
-void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1);
+// Evaluate entries [k0, k1) and add them to `rows` (kRowWidth doubles per
+// grain, 64-byte aligned), which holds only this range's sums.
+void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows);
+
+// The kernel is built for several instruction sets, which give the same forces
+// to rounding: "avx512" (8 entries at a time), "avx2" (4) and "scalar" (1). The
+// widest this CPU runs is used unless another is chosen (for tests and
+// benchmarks); the choice holds for the whole process.
+std::vector<std::string> pair_kernel_variants();  // those this CPU can run, widest first
+std::string pair_kernel_variant();
+void set_pair_kernel_variant(const std::string& name);  // std::invalid_argument if not runnable
 
 }  // namespace saltation

@@ -191,6 +191,12 @@ inline void grain_range(int n, int tid, int nth, int& lo, int& hi) {
 }
 }  // namespace
 
+double* System::partition_rows(int p) {
+    // The first 64-byte boundary in the storage (which has one row to spare).
+    const uintptr_t base = ((uintptr_t)row_storage_.data() + 63) & ~(uintptr_t)63;
+    return (double*)base + (size_t)p * kRowWidth * n;
+}
+
 void System::kick_range(double h, int lo, int hi) {
     double* __restrict v = vel.data();
     double* __restrict w = omega.data();
@@ -290,13 +296,8 @@ void System::sum_forces(int lo, int hi, bool update_history, double* hist, doubl
     const double dt = update_history ? params.dt : 0.0;
     const double g = params.gravity, visc = params.viscous_damping;
     const bool floor = params.floor;
-    const int64_t e = neighbors.entries();
-    const double* pf = pair_out_.data();
-    const int32_t* touching = touching_.data();
-    const int64_t* own = neighbors.start.data();
-    const int64_t* rev = neighbors.rev_start.data();
-    const int32_t* rev_entry = neighbors.rev_entry.data();
-    const uint8_t* to_frozen = neighbors.to_frozen.data();
+    const double* rows[NeighborList::kPartitions];
+    for (int p = 0; p < NeighborList::kPartitions; ++p) rows[p] = partition_rows(p);
     if constexpr (kWind) {
         // Eq. 1 for these grains, the drag factors in one vectorised loop.
         for (int i = lo; i < hi; ++i) drag_rx_[i] = vx[i] - wind.velocity(z[i]);
@@ -314,7 +315,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double* hist, doubl
         const double mi = mass[i], ri = radius[i];
         double f0 = -visc * mi * vx[i], f1 = -visc * mi * vy[i], f2 = -mi * g - visc * mi * vz[i];
         // Global viscous damping (bed preparation only) on translation and rotation.
-        const double vi = visc / inv_inertia[i];
+        const double vi = visc != 0.0 ? visc / inv_inertia[i] : 0.0;  // no divide in a run
         double t0 = -vi * wx[i], t1 = -vi * wy[i], t2 = -vi * wz[i];
         int nc = 0;
 
@@ -356,33 +357,25 @@ void System::sum_forces(int lo, int hi, bool update_history, double* hist, doubl
             }
         }
 
-        double n0 = 0.0, n1 = 0.0, n2 = 0.0;
-        for (int64_t k = own[i]; k < own[i + 1]; ++k) {
-            f0 += pf[k];
-            f1 += pf[e + k];
-            f2 += pf[2 * e + k];
-            n0 += pf[3 * e + k];
-            n1 += pf[4 * e + k];
-            n2 += pf[5 * e + k];
-            nc += touching[k];
-            if (to_frozen[k]) ground += pf[k];
+        // The pair sums: this grain's row in each partition that touches it.
+        double row[kRowWidth] = {};
+        for (int p = 0; p < NeighborList::kPartitions; ++p) {
+            const NeighborList::Partition& part = neighbors.partitions[p];
+            if (i < part.lo || i >= part.hi) continue;
+            const double* r = rows[p] + (size_t)kRowWidth * i;
+            for (int c = 0; c < kRowWidth; ++c) row[c] += r[c];
         }
-        for (int64_t m = rev[i]; m < rev[i + 1]; ++m) {
-            const int64_t k = rev_entry[m];
-            f0 -= pf[k];
-            f1 -= pf[e + k];
-            f2 -= pf[2 * e + k];
-            n0 += pf[3 * e + k];
-            n1 += pf[4 * e + k];
-            n2 += pf[5 * e + k];
-            nc += touching[k];
-        }
+        f0 += row[kRowFx];
+        f1 += row[kRowFy];
+        f2 += row[kRowFz];
+        nc += (int)row[kRowContacts];
+        ground += row[kRowGroundFx];
         fx[i] = f0;
         fy[i] = f1;
         fz[i] = f2;
-        tx[i] = t0 - ri * n0;
-        ty[i] = t1 - ri * n1;
-        tz[i] = t2 - ri * n2;
+        tx[i] = t0 - ri * row[kRowNx];  // SI Eq. 6
+        ty[i] = t1 - ri * row[kRowNy];
+        tz[i] = t2 - ri * row[kRowNz];
         contacts[i] = nc;
     }
     drag_sum += drag;
@@ -406,17 +399,16 @@ void System::compute_forces(bool update_history, bool finish_step) {
     const double dt = update_history ? params.dt : 0.0;  // history increment v_t dt
 
     const int64_t e = neighbors.entries();
-    pair_out_.resize(6 * (size_t)e);
-    touching_.resize(e);
+    const size_t row_doubles = (size_t)NeighborList::kPartitions * kRowWidth * n + kRowWidth;
+    if (row_storage_.size() != row_doubles) row_storage_.assign(row_doubles, 0.0);
     // The set-up evaluation must not advance the history (as LAMMPS, shearupdate = 0).
     std::vector<double> history_scratch(update_history ? 0 : 3 * (size_t)e);
     const PairKernelArgs pk{x, y, z, vx, vy, vz, wx, wy, wz, radius.data(),
                             neighbors.owner.data(), neighbors.index.data(),
-                            neighbors.pair_coef.data(), e,
+                            neighbors.to_frozen.data(), neighbors.pair_coef.data(), e,
                             params.lx, params.ly, cp.kn, cp.kt, cp.mu, cn_scale, ct_scale, dt,
                             neighbors.history.data(),
-                            update_history ? neighbors.history.data() : history_scratch.data(),
-                            pair_out_.data(), touching_.data()};
+                            update_history ? neighbors.history.data() : history_scratch.data()};
 
     const bool wind_on = params.wind.enabled;
     const int hist_cells = wind.cells();
@@ -431,8 +423,16 @@ void System::compute_forces(bool update_history, bool finish_step) {
 #pragma omp parallel reduction(+ : drag_sum, ground_sum)
     {
         const int tid = thread_id(), nth = num_threads();
-        // Phase 1: every list entry (pair_kernel.hpp), split evenly between threads.
-        pair_forces(pk, e * tid / nth, e * (tid + 1) / nth);
+        // Phase 1: every list entry (pair_kernel.hpp), partition by partition;
+        // each thread takes consecutive partitions, whose grains are mostly
+        // the ones it sums next.
+        constexpr int kParts = NeighborList::kPartitions;
+        for (int p = kParts * tid / nth; p < kParts * (tid + 1) / nth; ++p) {
+            const NeighborList::Partition& part = neighbors.partitions[p];
+            double* rows = partition_rows(p);
+            std::fill(rows + (size_t)kRowWidth * part.lo, rows + (size_t)kRowWidth * part.hi, 0.0);
+            pair_forces(pk, part.k0, part.k1, rows);
+        }
 #pragma omp barrier
         // Phase 2: the per-grain totals (sum_forces).
         int lo, hi;
@@ -689,8 +689,7 @@ size_t System::memory_bytes() const {
         b += v->capacity() * sizeof(double);
     b += frozen.capacity() + airborne.capacity();
     b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);
-    b += pair_out_.capacity() * sizeof(double);
-    b += touching_.capacity() * sizeof(int32_t);
+    b += row_storage_.capacity() * sizeof(double);
     return b + neighbors.memory_bytes();
 }
 

@@ -112,10 +112,11 @@ private:
     std::vector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
     // Per grain, wind on only: v_x - u(z) and the drag factor of the last force pass.
     std::vector<double> drag_rx_, drag_fac_;
-    // Pair kernel output per list entry (pair_kernel.hpp): 6 blocks of force
-    // and n x F_t, and the overlap flags.
-    std::vector<double> pair_out_;
-    std::vector<int32_t> touching_;
+    // Pair kernel sums (pair_kernel.hpp): kRowWidth doubles per grain for each
+    // of the list's partitions, 64-byte aligned; only a partition's grains
+    // [lo, hi) are ever set or read.
+    std::vector<double> row_storage_;
+    double* partition_rows(int p);
     double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
 };
 

@@ -1,0 +1,103 @@
+// The pair kernel (pair_kernel.hpp) on 4 entries at a time with AVX2 and FMA.
+// This file alone is compiled with -march=x86-64-v3 (CMakeLists.txt), and
+// pair_forces calls it only on a CPU that has those instructions; it holds
+// nothing but this kernel, so no shared inline function is built with them.
+#include <immintrin.h>
+
+#include <cstring>
+
+#include "pair_kernel_loop.hpp"
+
+namespace saltation {
+
+namespace {
+typedef double v4d __attribute__((vector_size(32)));
+typedef long long v4l __attribute__((vector_size(32)));
+typedef unsigned long long v4u __attribute__((vector_size(32)));
+
+struct Avx2Lanes {
+    static constexpr int W = 4;
+    using T = v4d;
+    using M = v4l;  // a vector comparison: all bits set where true
+    using I = __m128i;
+    using O = I;
+    static SALTATION_INLINE T splat(double s) { return T{} + s; }
+    static SALTATION_INLINE T select(M c, T a, T b) { return c ? a : b; }
+    static SALTATION_INLINE T abs(T a) { return (T)_mm256_andnot_pd(_mm256_set1_pd(-0.0), (__m256d)a); }
+    // The bit-level seed and four Newton steps of the scalar rsqrt (contact.hpp), per lane.
+    static SALTATION_INLINE T rsqrt(T a) {
+        T y = (T)(0x5FE6EB50C7B537A9ULL - ((v4u)a >> 1));
+        const T h = 0.5 * a;
+        for (int step = 0; step < 4; ++step) y *= 1.5 - h * y * y;
+        return y;
+    }
+    static SALTATION_INLINE __m128i first32(int count) {
+        return _mm_cmpgt_epi32(_mm_set1_epi32(count), _mm_setr_epi32(0, 1, 2, 3));
+    }
+    static SALTATION_INLINE __m256i first64(int count) {
+        return _mm256_cmpgt_epi64(_mm256_set1_epi64x(count), _mm256_setr_epi64x(0, 1, 2, 3));
+    }
+    static SALTATION_INLINE I load_index(const int32_t* p, int count) {
+        return _mm_maskload_epi32(p, first32(count));  // lanes past count read grain 0
+    }
+    static SALTATION_INLINE T gather(const double* base, I idx) {
+        return (T)_mm256_i32gather_pd(base, idx, 8);
+    }
+    static SALTATION_INLINE O owners(const int32_t* p, int count) { return load_index(p, count); }
+    static SALTATION_INLINE T gather_owners(const double* base, O o) { return gather(base, o); }
+    static SALTATION_INLINE I index_of(O o) { return o; }
+    static SALTATION_INLINE T load(const double* p, int count) {
+        return (T)_mm256_maskload_pd(p, first64(count));
+    }
+    static SALTATION_INLINE void store(double* p, int count, T v) {
+        _mm256_maskstore_pd(p, first64(count), (__m256d)v);
+    }
+    static SALTATION_INLINE M load_flags(const uint8_t* p, int count) {
+        uint32_t bytes = 0;
+        std::memcpy(&bytes, p, count);
+        const __m256i f = _mm256_cvtepu8_epi64(_mm_cvtsi32_si128((int)bytes));
+        return (M)_mm256_xor_si256(_mm256_cmpeq_epi64(f, _mm256_setzero_si256()),
+                                   _mm256_set1_epi64x(-1));
+    }
+    // 4 x 4 transpose: out[l] holds element l of a, b, c, d.
+    static SALTATION_INLINE void transpose(const T& a, const T& b, const T& c, const T& d, __m256d (&out)[4]) {
+        const __m256d t0 = _mm256_unpacklo_pd((__m256d)a, (__m256d)b);  // a0 b0 a2 b2
+        const __m256d t1 = _mm256_unpackhi_pd((__m256d)a, (__m256d)b);  // a1 b1 a3 b3
+        const __m256d t2 = _mm256_unpacklo_pd((__m256d)c, (__m256d)d);
+        const __m256d t3 = _mm256_unpackhi_pd((__m256d)c, (__m256d)d);
+        out[0] = _mm256_permute2f128_pd(t0, t2, 0x20);
+        out[1] = _mm256_permute2f128_pd(t1, t3, 0x20);
+        out[2] = _mm256_permute2f128_pd(t0, t2, 0x31);
+        out[3] = _mm256_permute2f128_pd(t1, t3, 0x31);
+    }
+    // Each lane's row (two halves of 4 slots) to its owner's, the mirrored
+    // row to its partner's.
+    static SALTATION_INLINE void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count) {
+        __m256d lo[4], hi[4];
+        transpose(v[0], v[1], v[2], v[3], lo);
+        transpose(v[4], v[5], v[6], v[7], hi);
+        alignas(16) int32_t ii[4], jj[4];
+        _mm_store_si128((__m128i*)ii, i);
+        _mm_store_si128((__m128i*)jj, j);
+        // Newton III on the partner: -F, the same n x F_t and count, no ground share.
+        const __m256d flip = _mm256_setr_pd(-0.0, -0.0, -0.0, 0.0);
+        const __m256d keep = _mm256_castsi256_pd(_mm256_setr_epi64x(-1, -1, -1, 0));
+#pragma GCC unroll 4
+        for (int l = 0; l < 4; ++l) {
+            if (l >= count) break;
+            double* ri = rows + (size_t)kRowWidth * ii[l];
+            _mm256_store_pd(ri, _mm256_add_pd(_mm256_load_pd(ri), lo[l]));
+            _mm256_store_pd(ri + 4, _mm256_add_pd(_mm256_load_pd(ri + 4), hi[l]));
+            double* rj = rows + (size_t)kRowWidth * jj[l];
+            _mm256_store_pd(rj, _mm256_add_pd(_mm256_load_pd(rj), _mm256_xor_pd(lo[l], flip)));
+            _mm256_store_pd(rj + 4, _mm256_add_pd(_mm256_load_pd(rj + 4), _mm256_and_pd(hi[l], keep)));
+        }
+    }
+};
+}  // namespace
+
+void pair_forces_avx2(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows) {
+    pair_rows<Avx2Lanes>(a, k0, k1, rows);
+}
+
+}  // namespace saltation

@@ -1,0 +1,115 @@
+// The pair kernel (pair_kernel.hpp) on 8 entries at a time with AVX-512.
+// This file alone is compiled with -march=x86-64-v4 (CMakeLists.txt), and
+// pair_forces calls it only on a CPU that has those instructions; it holds
+// nothing but this kernel, so no shared inline function is built with them.
+#include <immintrin.h>
+
+#include "pair_kernel_loop.hpp"
+
+namespace saltation {
+
+namespace {
+typedef double v8d __attribute__((vector_size(64)));
+typedef long long v8l __attribute__((vector_size(64)));
+
+inline __mmask8 first(int count) { return (__mmask8)((1u << count) - 1u); }
+
+struct Avx512Lanes {
+    static constexpr int W = 8;
+    using T = v8d;
+    using M = v8l;  // a vector comparison: all bits set where true
+    using I = __m256i;
+    static SALTATION_INLINE T splat(double s) { return T{} + s; }
+    static SALTATION_INLINE T select(M c, T a, T b) { return c ? a : b; }
+    static SALTATION_INLINE T abs(T a) { return (T)_mm512_abs_pd((__m512d)a); }
+    // 1/sqrt: the 14-bit hardware estimate and two Newton steps (relative
+    // error 2^-14 -> 5.6e-9 -> 4.7e-17, then rounding: within a few ulp).
+    static SALTATION_INLINE T rsqrt(T a) {
+        T y = (T)_mm512_rsqrt14_pd((__m512d)a);
+        const T h = 0.5 * a;
+        y *= 1.5 - h * y * y;
+        y *= 1.5 - h * y * y;
+        return y;
+    }
+    static SALTATION_INLINE I load_index(const int32_t* p, int count) {
+        return _mm256_maskz_loadu_epi32(first(count), p);  // lanes past count read grain 0
+    }
+    static SALTATION_INLINE T gather(const double* base, I idx) {
+        return (T)_mm512_i32gather_pd(idx, base, 8);
+    }
+    // The owners of 8 consecutive entries are sorted, and usually span fewer
+    // than 8 grains: then one masked load of base[first..first+span] and a
+    // permutation replace the gather.
+    struct O {
+        I idx;
+        const int32_t* first;  // nullptr: span too wide, gather
+        __m512i lane;          // owner - first, per lane
+        __mmask8 span;
+    };
+    static SALTATION_INLINE O owners(const int32_t* p, int count) {
+        const I idx = load_index(p, count);
+        const int span = p[count - 1] - p[0];
+        if (span >= 8) return {idx, nullptr, _mm512_setzero_si512(), 0};
+        const __m512i lane = _mm512_cvtepi32_epi64(_mm256_sub_epi32(idx, _mm256_set1_epi32(p[0])));
+        return {idx, p, lane, first(span + 1)};
+    }
+    static SALTATION_INLINE T gather_owners(const double* base, const O& o) {
+        if (!o.first) return gather(base, o.idx);
+        return (T)_mm512_permutexvar_pd(o.lane, _mm512_maskz_loadu_pd(o.span, base + *o.first));
+    }
+    static SALTATION_INLINE I index_of(const O& o) { return o.idx; }
+    static SALTATION_INLINE T load(const double* p, int count) {
+        return (T)_mm512_maskz_loadu_pd(first(count), p);
+    }
+    static SALTATION_INLINE void store(double* p, int count, T v) {
+        _mm512_mask_storeu_pd(p, first(count), (__m512d)v);
+    }
+    static SALTATION_INLINE M load_flags(const uint8_t* p, int count) {
+        const __m512i f = _mm512_cvtepu8_epi64(_mm_maskz_loadu_epi8(first(count), p));
+        return (M)_mm512_movm_epi64(_mm512_test_epi64_mask(f, f));
+    }
+    // Transpose the 8 slot vectors into 8 rows (one per lane), then add each
+    // lane's row to its owner's and the mirrored row to its partner's.
+    static SALTATION_INLINE void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count) {
+        __m512d t[8], s[8], row[8];
+        for (int c = 0; c < 8; c += 2) {
+            t[c] = _mm512_unpacklo_pd((__m512d)v[c], (__m512d)v[c + 1]);      // lanes 0 2 4 6
+            t[c + 1] = _mm512_unpackhi_pd((__m512d)v[c], (__m512d)v[c + 1]);  // lanes 1 3 5 7
+        }
+        const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+        const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+        for (int c = 0; c < 8; c += 4)
+            for (int odd = 0; odd < 2; ++odd) {
+                // slots c..c+3 of lanes (0|1, 4|5) and (2|3, 6|7)
+                s[c + 2 * odd] = _mm512_permutex2var_pd(t[c + odd], lo, t[c + 2 + odd]);
+                s[c + 2 * odd + 1] = _mm512_permutex2var_pd(t[c + odd], hi, t[c + 2 + odd]);
+            }
+        // s[0]: lanes 0 and 4, s[1]: 2 and 6, s[2]: 1 and 5, s[3]: 3 and 7 (slots 0-3); s[4..7] slots 4-7.
+        const int lane_of[4] = {0, 2, 1, 3};
+        for (int q = 0; q < 4; ++q) {
+            row[lane_of[q]] = _mm512_shuffle_f64x2(s[q], s[q + 4], 0x44);
+            row[lane_of[q] + 4] = _mm512_shuffle_f64x2(s[q], s[q + 4], 0xEE);
+        }
+        alignas(32) int32_t ii[8], jj[8];
+        _mm256_store_si256((__m256i*)ii, i);
+        _mm256_store_si256((__m256i*)jj, j);
+        // Newton III on the partner: -F, the same n x F_t and count, no ground share.
+        const __m512d flip = _mm512_set_pd(0.0, 0.0, 0.0, 0.0, 0.0, -0.0, -0.0, -0.0);
+#pragma GCC unroll 8
+        for (int l = 0; l < 8; ++l) {
+            if (l >= count) break;
+            double* ri = rows + (size_t)kRowWidth * ii[l];
+            _mm512_store_pd(ri, _mm512_add_pd(_mm512_load_pd(ri), row[l]));
+            double* rj = rows + (size_t)kRowWidth * jj[l];
+            const __m512d mirror = _mm512_maskz_xor_pd(0x7F, row[l], flip);
+            _mm512_store_pd(rj, _mm512_add_pd(_mm512_load_pd(rj), mirror));
+        }
+    }
+};
+}  // namespace
+
+void pair_forces_avx512(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows) {
+    pair_rows<Avx512Lanes>(a, k0, k1, rows);
+}
+
+}  // namespace saltation

@@ -1,0 +1,47 @@
+"""The pair kernel's instruction-set variants (pair_kernel.hpp) give the same
+contact forces, to rounding, on a dense random packing: many overlaps per
+grain, sliding and sticking contacts, spin, and a tail of entries that does
+not fill a vector."""
+
+import numpy as np
+import pytest
+
+from conftest import D_M, params, system
+from saltation import _core
+
+
+def packing_run(variant):
+    """Forces, torques-proxy (angular velocities) and contacts of 150 grains
+    in a 6 d cube, after set-up and after 30 steps."""
+    _core.set_pair_kernel(variant)
+    try:
+        rng = np.random.default_rng(3)
+        L = 6 * D_M
+        p = params(L, L, L, e=0.9, mu=0.3, dt=1e-6, floor=True)
+        n = 150
+        pos = rng.uniform(0.5 * D_M, L - 0.5 * D_M, (n, 3))
+        s = system(p, pos, rng.uniform(0.8, 1.2, n) * D_M, vel=rng.normal(0, 0.1, (n, 3)),
+                   omega=rng.normal(0, 100, (n, 3)))
+        f0 = s.forces
+        s.advance(30)
+        return f0, s.forces, s.angular_velocities, s.contacts
+    finally:
+        _core.set_pair_kernel(_core.pair_kernels()[0])
+
+
+def test_variants_agree_with_the_scalar_kernel():
+    ref = packing_run("scalar")
+    assert ref[3].mean() > 1.5  # still ~2 overlaps per grain after 30 steps
+    for variant in _core.pair_kernels():
+        got = packing_run(variant)
+        # Observed differences: 4e-15 of the largest force, 1e-14 after 30
+        # steps (FMA contraction and the AVX-512 rsqrt round differently).
+        for a, b in zip(ref[:3], got[:3]):
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+        np.testing.assert_array_equal(ref[3], got[3])
+
+
+def test_unknown_variant_is_refused_with_the_choices():
+    with pytest.raises(ValueError, match="cannot run here; this CPU runs: .*scalar"):
+        _core.set_pair_kernel("neon")
+    assert _core.pair_kernel() == _core.pair_kernels()[0]
