@@ -24,7 +24,7 @@ namespace saltation {
 // template over a "lanes" type L: L::T is one double per lane (double itself
 // for the scalar floor contact, a SIMD vector in pair_kernel_avx512.cpp),
 // L::M a condition per lane, and L supplies the few operations that are not
-// plain arithmetic.
+// plain arithmetic (splat, select, abs, rsqrt, and any: true in some lane).
 
 // 1/sqrt(x) for a positive normal double, to within 2 ulp: the bit-level
 // seed refined by four Newton steps (largest relative error measured over
@@ -49,6 +49,7 @@ struct ScalarLanes {
     static SALTATION_INLINE T select(M c, T a, T b) { return c ? a : b; }
     static SALTATION_INLINE T abs(T a) { return std::fabs(a); }
     static SALTATION_INLINE T rsqrt(T a) { return saltation::rsqrt(a); }
+    static SALTATION_INLINE bool any(M c) { return c; }
 };
 
 template <class T>
@@ -121,17 +122,18 @@ SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
     const T ft2 = dot(ft, ft);
     const T ft_max = mu * L::abs(fn_mag);
     const typename L::M sliding = ft2 > ft_max * ft_max;
-    const T cap = L::select(sliding, ft_max * L::rsqrt(ft2), one);
-    ft = {ft.x * cap, ft.y * cap, ft.z * cap};
-    // Coulomb sliding: reset the history to match the capped force.
-    const double inv_kt = kt > 0.0 ? 1.0 / kt : 0.0;
-    const Vec3T<T> xi_slide{-(ft.x + c.ct * vt.x) * inv_kt, -(ft.y + c.ct * vt.y) * inv_kt,
-                            -(ft.z + c.ct * vt.z) * inv_kt};
-
-    return {{fn_mag * n.x + ft.x, fn_mag * n.y + ft.y, fn_mag * n.z + ft.z},
-            cross(n, ft),
-            {L::select(sliding, xi_slide.x, xi.x), L::select(sliding, xi_slide.y, xi.y),
-             L::select(sliding, xi_slide.z, xi.z)}};
+    Vec3T<T> xi_new = xi;
+    if (L::any(sliding)) {  // most contacts of a bed stick: skip this when none slides
+        const T cap = L::select(sliding, ft_max * L::rsqrt(ft2), one);
+        ft = {ft.x * cap, ft.y * cap, ft.z * cap};
+        // Coulomb sliding: reset the history to match the capped force.
+        const double inv_kt = kt > 0.0 ? 1.0 / kt : 0.0;
+        const Vec3T<T> xi_slide{-(ft.x + c.ct * vt.x) * inv_kt, -(ft.y + c.ct * vt.y) * inv_kt,
+                                -(ft.z + c.ct * vt.z) * inv_kt};
+        xi_new = {L::select(sliding, xi_slide.x, xi.x), L::select(sliding, xi_slide.y, xi.y),
+                  L::select(sliding, xi_slide.z, xi.z)};
+    }
+    return {{fn_mag * n.x + ft.x, fn_mag * n.y + ft.y, fn_mag * n.z + ft.z}, cross(n, ft), xi_new};
 }
 
 // The contact law for one contact.

@@ -22,6 +22,7 @@ struct Avx512Lanes {
     static SALTATION_INLINE T splat(double s) { return T{} + s; }
     static SALTATION_INLINE T select(M c, T a, T b) { return c ? a : b; }
     static SALTATION_INLINE T abs(T a) { return (T)_mm512_abs_pd((__m512d)a); }
+    static SALTATION_INLINE bool any(M c) { return _mm512_movepi64_mask((__m512i)c) != 0; }
     // 1/sqrt: the 14-bit hardware estimate and two Newton steps (relative
     // error 2^-14 -> 5.6e-9 -> 4.7e-17, then rounding: within a few ulp).
     static SALTATION_INLINE T rsqrt(T a) {
