@@ -270,20 +270,20 @@ double System::kick_and_drift() {
 }
 
 // Phase 2 of a force pass for grains [lo, hi): each grain's own forces
-// (gravity, damping, drag, floor) plus the sum over its entries: +F on the
-// owner, -F on the partner (Newton III); the torque on either is -R n x F_t
-// (SI Eq. 6). Compiled once with and once without the wind, so that the
-// bed at rest runs a loop with no drag code in it.
+// (gravity, damping, drag, floor) plus its pair sums (the rows of the pair
+// kernel); with kick_h > 0 (s), then its second half kick and hop tracking.
+// Compiled once with and once without the wind, so that the bed at rest runs
+// a loop with no drag code in it.
 template <bool kWind>
-void System::sum_forces(int lo, int hi, bool update_history, double* hist, double& drag_sum,
-                        double& ground_sum) {
+void System::sum_forces(int lo, int hi, bool update_history, double kick_h, double* hist,
+                        double& drag_sum, double& ground_sum) {
     const double* z = pos.data() + 2 * (size_t)n;
-    const double* vx = vel.data();
-    const double* vy = vx + n;
-    const double* vz = vy + n;
-    const double* wx = omega.data();
-    const double* wy = wx + n;
-    const double* wz = wy + n;
+    double* vx = vel.data();
+    double* vy = vx + n;
+    double* vz = vy + n;
+    double* wx = omega.data();
+    double* wy = wx + n;
+    double* wz = wy + n;
     double* fx = force.data();
     double* fy = fx + n;
     double* fz = fy + n;
@@ -377,6 +377,19 @@ void System::sum_forces(int lo, int hi, bool update_history, double* hist, doubl
         ty[i] = t1 - ri * row[kRowNy];
         tz[i] = t2 - ri * row[kRowNz];
         contacts[i] = nc;
+        if (kick_h != 0.0) {
+            // The second half kick (kick_range, per grain), then hop tracking
+            // on the new velocity and contacts: only a grain in flight, or
+            // one with no contact, has a hop to track.
+            const double hm = kick_h * inv_mass[i], hi = kick_h * inv_inertia[i];
+            vx[i] += hm * f0;
+            vy[i] += hm * f1;
+            vz[i] += hm * f2;
+            wx[i] += hi * tx[i];
+            wy[i] += hi * ty[i];
+            wz[i] += hi * tz[i];
+            if (airborne[i] || nc == 0) track_hop(i);
+        }
     }
     drag_sum += drag;
     ground_sum += ground;
@@ -442,16 +455,9 @@ void System::compute_forces(bool update_history, bool finish_step) {
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
             std::fill(hist, hist + hist_cells, 0.0);
         }
-        if (wind_on) sum_forces<true>(lo, hi, update_history, hist, drag_sum, ground_sum);
-        else sum_forces<false>(lo, hi, update_history, hist, drag_sum, ground_sum);
-        if (finish_step) {
-            // The second half kick, then hop tracking on the new velocities
-            // and contacts; these grains' forces were summed just above.
-            kick_range(0.5 * params.dt, lo, hi);
-            // Only a grain in flight, or one with no contact, has a hop to track.
-            for (int i = lo; i < hi; ++i)
-                if (!frozen[i] && (airborne[i] || contacts[i] == 0)) track_hop(i);
-        }
+        const double kick_h = finish_step ? 0.5 * params.dt : 0.0;
+        if (wind_on) sum_forces<true>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
+        else sum_forces<false>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
     }
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;

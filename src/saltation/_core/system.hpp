@@ -98,8 +98,8 @@ private:
     // since the last list build.
     double kick_and_drift();
     template <bool kWind>
-    void sum_forces(int lo, int hi, bool update_history, double* hist, double& drag_sum,
-                    double& ground_sum);
+    void sum_forces(int lo, int hi, bool update_history, double kick_h, double* hist,
+                    double& drag_sum, double& ground_sum);
     void kick_range(double half_dt, int lo, int hi);
     double drift_range(int lo, int hi);
     void ensure_neighbors();
