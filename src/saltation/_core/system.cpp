@@ -296,7 +296,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
     const double dt = update_history ? params.dt : 0.0;
     const double g = params.gravity, visc = params.viscous_damping;
     const bool floor = params.floor;
-    const double* rows[NeighborList::kPartitions];
+    double* rows[NeighborList::kPartitions];
     for (int p = 0; p < NeighborList::kPartitions; ++p) rows[p] = partition_rows(p);
     if constexpr (kWind) {
         // Eq. 1 for these grains, the drag factors in one vectorised loop.
@@ -310,6 +310,9 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
             fx[i] = fy[i] = fz[i] = 0.0;
             tx[i] = ty[i] = tz[i] = 0.0;
             contacts[i] = 0;
+            for (int p = 0; p < NeighborList::kPartitions; ++p)  // it may be a partner
+                if (i >= neighbors.partitions[p].lo && i < neighbors.partitions[p].hi)
+                    std::fill_n(rows[p] + (size_t)kRowWidth * i, kRowWidth, 0.0);
             continue;
         }
         const double mi = mass[i], ri = radius[i];
@@ -357,13 +360,15 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
             }
         }
 
-        // The pair sums: this grain's row in each partition that touches it.
+        // The pair sums: this grain's row in each partition that touches it,
+        // zeroed once read for the next pass.
         double row[kRowWidth] = {};
         for (int p = 0; p < NeighborList::kPartitions; ++p) {
             const NeighborList::Partition& part = neighbors.partitions[p];
             if (i < part.lo || i >= part.hi) continue;
-            const double* r = rows[p] + (size_t)kRowWidth * i;
+            double* r = rows[p] + (size_t)kRowWidth * i;
             for (int c = 0; c < kRowWidth; ++c) row[c] += r[c];
+            std::fill_n(r, kRowWidth, 0.0);
         }
         f0 += row[kRowFx];
         f1 += row[kRowFy];
@@ -442,9 +447,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
         constexpr int kParts = NeighborList::kPartitions;
         for (int p = kParts * tid / nth; p < kParts * (tid + 1) / nth; ++p) {
             const NeighborList::Partition& part = neighbors.partitions[p];
-            double* rows = partition_rows(p);
-            std::fill(rows + (size_t)kRowWidth * part.lo, rows + (size_t)kRowWidth * part.hi, 0.0);
-            pair_forces(pk, part.k0, part.k1, rows);
+            pair_forces(pk, part.k0, part.k1, partition_rows(p));
         }
 #pragma omp barrier
         // Phase 2: the per-grain totals (sum_forces).

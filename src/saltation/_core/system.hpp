@@ -114,7 +114,8 @@ private:
     std::vector<double> drag_rx_, drag_fac_;
     // Pair kernel sums (pair_kernel.hpp): kRowWidth doubles per grain for each
     // of the list's partitions, 64-byte aligned; only a partition's grains
-    // [lo, hi) are ever set or read.
+    // [lo, hi) are ever set or read. All zero between force passes: the
+    // per-grain totals zero each row they read.
     std::vector<double> row_storage_;
     double* partition_rows(int p);
     double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
