@@ -194,7 +194,8 @@ def main():
         f"--saltation-time {a.saltation_time}"
         f"{' --lammps-python ' + a.lammps_python if a.lammps_python else ''}`\n\n"
         f"Machine: {cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}; "
-        f"Python {sys.version.split()[0]}; date {time.strftime('%Y-%m-%d')}.\n\n{table}\n")
+        f"Python {sys.version.split()[0]}; saltation pair kernel {_core.pair_kernel()}; "
+        f"date {time.strftime('%Y-%m-%d')}.\n\n{table}\n")
 
 
 if __name__ == "__main__":

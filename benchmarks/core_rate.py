@@ -104,7 +104,8 @@ def main():
             t = time.perf_counter()
             s.advance(2000)
             rates.append((time.perf_counter() - t) / 2000 / s.n)
-        print(f"{a.label} [{a.state}]: {threads} thread(s) best {min(rates):.3g}, median "
+        kernel = _core.pair_kernel() if hasattr(_core, "pair_kernel") else "per-entry"  # older builds
+        print(f"{a.label} [{a.state}, {kernel}]: {threads} thread(s) best {min(rates):.3g}, median "
               f"{statistics.median(rates):.3g} s/particle-step, {s.memory_bytes / s.n:.0f} B/grain")
 
 
