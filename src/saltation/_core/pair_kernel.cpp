@@ -7,10 +7,10 @@
 namespace saltation {
 
 #ifdef SALTATION_AVX512_KERNEL
-void pair_forces_avx512(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows);
+void pair_forces_avx512(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first);
 #endif
 #ifdef SALTATION_AVX2_KERNEL
-void pair_forces_avx2(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows);
+void pair_forces_avx2(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first);
 #endif
 
 namespace {
@@ -27,20 +27,20 @@ struct ScalarRowLanes : ScalarLanes {
     static T load(const double* p, int) { return *p; }
     static void store(double* p, int, T v) { *p = v; }
     static M load_flags(const uint8_t* p, int) { return *p != 0; }
-    static void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int) {
-        double* ri = rows + (size_t)kRowWidth * i;
-        double* rj = rows + (size_t)kRowWidth * j;
+    static void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int, int first) {
+        double* ri = rows + (size_t)kRowWidth * (i - first);
+        double* rj = rows + (size_t)kRowWidth * (j - first);
         for (int c = 0; c < kRowWidth; ++c) ri[c] += v[c];
         for (int c = kRowFx; c <= kRowFz; ++c) rj[c] -= v[c];  // Newton III
         for (int c = kRowNx; c <= kRowContacts; ++c) rj[c] += v[c];
     }
 };
 
-void pair_forces_scalar(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows) {
-    pair_rows<ScalarRowLanes>(a, k0, k1, rows);
+void pair_forces_scalar(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
+    pair_rows<ScalarRowLanes>(a, k0, k1, rows, first);
 }
 
-using Kernel = void (*)(const PairKernelArgs&, int64_t, int64_t, double*);
+using Kernel = void (*)(const PairKernelArgs&, int64_t, int64_t, double*, int);
 struct Variant {
     const char* name;
     Kernel kernel;
@@ -73,8 +73,8 @@ const Variant* find_variant(const std::string& name) {
 const Variant* chosen = find_variant("");  // the widest this CPU runs
 }  // namespace
 
-void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows) {
-    chosen->kernel(a, k0, k1, rows);
+void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
+    chosen->kernel(a, k0, k1, rows, first);
 }
 
 std::vector<std::string> pair_kernel_variants() {

@@ -40,9 +40,10 @@ struct PairKernelArgs {
     double* history_out;       // may equal history_in (updated in place)
 };
 
-// Evaluate entries [k0, k1) and add them to `rows` (kRowWidth doubles per
-// grain, 64-byte aligned), which holds only this range's sums.
-void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows);
+// Evaluate entries [k0, k1) and add them to `rows`, which holds only this
+// range's sums: kRowWidth doubles per grain, from grain `first` on, 64-byte
+// aligned.
+void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first);
 
 // The kernel is built for several instruction sets, which give the same forces
 // to rounding: "avx512" (8 entries at a time), "avx2" (4) and "scalar" (1). The

@@ -73,7 +73,7 @@ struct Avx2Lanes {
     }
     // Each lane's row (two halves of 4 slots) to its owner's, the mirrored
     // row to its partner's.
-    static SALTATION_INLINE void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count) {
+    static SALTATION_INLINE void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count, int first) {
         __m256d lo[4], hi[4];
         transpose(v[0], v[1], v[2], v[3], lo);
         transpose(v[4], v[5], v[6], v[7], hi);
@@ -86,10 +86,10 @@ struct Avx2Lanes {
 #pragma GCC unroll 4
         for (int l = 0; l < 4; ++l) {
             if (l >= count) break;
-            double* ri = rows + (size_t)kRowWidth * ii[l];
+            double* ri = rows + (size_t)kRowWidth * (ii[l] - first);
             _mm256_store_pd(ri, _mm256_add_pd(_mm256_load_pd(ri), lo[l]));
             _mm256_store_pd(ri + 4, _mm256_add_pd(_mm256_load_pd(ri + 4), hi[l]));
-            double* rj = rows + (size_t)kRowWidth * jj[l];
+            double* rj = rows + (size_t)kRowWidth * (jj[l] - first);
             _mm256_store_pd(rj, _mm256_add_pd(_mm256_load_pd(rj), _mm256_xor_pd(lo[l], flip)));
             _mm256_store_pd(rj + 4, _mm256_add_pd(_mm256_load_pd(rj + 4), _mm256_and_pd(hi[l], keep)));
         }
@@ -97,8 +97,8 @@ struct Avx2Lanes {
 };
 }  // namespace
 
-void pair_forces_avx2(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows) {
-    pair_rows<Avx2Lanes>(a, k0, k1, rows);
+void pair_forces_avx2(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
+    pair_rows<Avx2Lanes>(a, k0, k1, rows, first);
 }
 
 }  // namespace saltation

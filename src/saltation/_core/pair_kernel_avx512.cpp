@@ -12,7 +12,7 @@ namespace {
 typedef double v8d __attribute__((vector_size(64)));
 typedef long long v8l __attribute__((vector_size(64)));
 
-inline __mmask8 first(int count) { return (__mmask8)((1u << count) - 1u); }
+inline __mmask8 lanes_below(int count) { return (__mmask8)((1u << count) - 1u); }
 
 struct Avx512Lanes {
     static constexpr int W = 8;
@@ -33,7 +33,7 @@ struct Avx512Lanes {
         return y;
     }
     static SALTATION_INLINE I load_index(const int32_t* p, int count) {
-        return _mm256_maskz_loadu_epi32(first(count), p);  // lanes past count read grain 0
+        return _mm256_maskz_loadu_epi32(lanes_below(count), p);  // lanes past count read grain 0
     }
     static SALTATION_INLINE T gather(const double* base, I idx) {
         return (T)_mm512_i32gather_pd(idx, base, 8);
@@ -52,7 +52,7 @@ struct Avx512Lanes {
         const int span = p[count - 1] - p[0];
         if (span >= 8) return {idx, nullptr, _mm512_setzero_si512(), 0};
         const __m512i lane = _mm512_cvtepi32_epi64(_mm256_sub_epi32(idx, _mm256_set1_epi32(p[0])));
-        return {idx, p, lane, first(span + 1)};
+        return {idx, p, lane, lanes_below(span + 1)};
     }
     static SALTATION_INLINE T gather_owners(const double* base, const O& o) {
         if (!o.first) return gather(base, o.idx);
@@ -60,18 +60,18 @@ struct Avx512Lanes {
     }
     static SALTATION_INLINE I index_of(const O& o) { return o.idx; }
     static SALTATION_INLINE T load(const double* p, int count) {
-        return (T)_mm512_maskz_loadu_pd(first(count), p);
+        return (T)_mm512_maskz_loadu_pd(lanes_below(count), p);
     }
     static SALTATION_INLINE void store(double* p, int count, T v) {
-        _mm512_mask_storeu_pd(p, first(count), (__m512d)v);
+        _mm512_mask_storeu_pd(p, lanes_below(count), (__m512d)v);
     }
     static SALTATION_INLINE M load_flags(const uint8_t* p, int count) {
-        const __m512i f = _mm512_cvtepu8_epi64(_mm_maskz_loadu_epi8(first(count), p));
+        const __m512i f = _mm512_cvtepu8_epi64(_mm_maskz_loadu_epi8(lanes_below(count), p));
         return (M)_mm512_movm_epi64(_mm512_test_epi64_mask(f, f));
     }
     // Transpose the 8 slot vectors into 8 rows (one per lane), then add each
     // lane's row to its owner's and the mirrored row to its partner's.
-    static SALTATION_INLINE void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count) {
+    static SALTATION_INLINE void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count, int first) {
         __m512d t[8], s[8], row[8];
         for (int c = 0; c < 8; c += 2) {
             t[c] = _mm512_unpacklo_pd((__m512d)v[c], (__m512d)v[c + 1]);      // lanes 0 2 4 6
@@ -99,9 +99,9 @@ struct Avx512Lanes {
 #pragma GCC unroll 8
         for (int l = 0; l < 8; ++l) {
             if (l >= count) break;
-            double* ri = rows + (size_t)kRowWidth * ii[l];
+            double* ri = rows + (size_t)kRowWidth * (ii[l] - first);
             _mm512_store_pd(ri, _mm512_add_pd(_mm512_load_pd(ri), row[l]));
-            double* rj = rows + (size_t)kRowWidth * jj[l];
+            double* rj = rows + (size_t)kRowWidth * (jj[l] - first);
             const __m512d mirror = _mm512_maskz_xor_pd(0x7F, row[l], flip);
             _mm512_store_pd(rj, _mm512_add_pd(_mm512_load_pd(rj), mirror));
         }
@@ -109,8 +109,8 @@ struct Avx512Lanes {
 };
 }  // namespace
 
-void pair_forces_avx512(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows) {
-    pair_rows<Avx512Lanes>(a, k0, k1, rows);
+void pair_forces_avx512(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
+    pair_rows<Avx512Lanes>(a, k0, k1, rows, first);
 }
 
 }  // namespace saltation

@@ -8,9 +8,9 @@
 //   I index_of(const O& o)                          their indices
 //   T load(const double* p, int count), void store(double* p, int count, T v)
 //   M load_flags(const uint8_t* p, int count)       p[l] != 0 per lane
-//   void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count)
-// where add_rows adds v to row i and its Newton III mirror to row j, lane by
-// lane in entry order. Lanes past `count` (the end of the range) are never
+//   void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count, int first)
+// where add_rows adds v to row i and its Newton III mirror to row j (rows
+// starts at grain `first`), lane by lane in entry order. Lanes past `count` (the end of the range) are never
 // stored.
 #pragma once
 #include <algorithm>
@@ -28,7 +28,8 @@ SALTATION_INLINE typename L::T min_image_lanes(typename L::T d, double length) {
 }
 
 template <class L>
-SALTATION_INLINE void pair_rows(const PairKernelArgs& args, int64_t k0, int64_t k1, double* rows) {
+SALTATION_INLINE void pair_rows(const PairKernelArgs& args, int64_t k0, int64_t k1, double* rows,
+                               int first) {
     // A local copy: the row stores cannot alias it, so its fields stay in registers.
     const PairKernelArgs a = args;
     using T = typename L::T;
@@ -73,7 +74,7 @@ SALTATION_INLINE void pair_rows(const PairKernelArgs& args, int64_t k0, int64_t 
                                 L::select(touch, cf.n_x_ft.z, zero),
                                 L::select(touch, one, zero),
                                 L::select(L::load_flags(a.to_frozen + k, count), fx, zero)};
-        L::add_rows(rows, L::index_of(own), j, v, count);
+        L::add_rows(rows, L::index_of(own), j, v, count, first);
     }
 }
 

@@ -192,9 +192,9 @@ inline void grain_range(int n, int tid, int nth, int& lo, int& hi) {
 }  // namespace
 
 double* System::partition_rows(int p) {
-    // The first 64-byte boundary in the storage (which has one row to spare).
+    // From the first 64-byte boundary in the storage (which has one row to spare).
     const uintptr_t base = ((uintptr_t)row_storage_.data() + 63) & ~(uintptr_t)63;
-    return (double*)base + (size_t)p * kRowWidth * n;
+    return (double*)base + (size_t)kRowWidth * row_offset_[p];
 }
 
 void System::kick_range(double h, int lo, int hi) {
@@ -312,7 +312,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
             contacts[i] = 0;
             for (int p = 0; p < NeighborList::kPartitions; ++p)  // it may be a partner
                 if (i >= neighbors.partitions[p].lo && i < neighbors.partitions[p].hi)
-                    std::fill_n(rows[p] + (size_t)kRowWidth * i, kRowWidth, 0.0);
+                    std::fill_n(rows[p] + (size_t)kRowWidth * (i - neighbors.partitions[p].lo), kRowWidth, 0.0);
             continue;
         }
         const double mi = mass[i], ri = radius[i];
@@ -366,7 +366,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
         for (int p = 0; p < NeighborList::kPartitions; ++p) {
             const NeighborList::Partition& part = neighbors.partitions[p];
             if (i < part.lo || i >= part.hi) continue;
-            double* r = rows[p] + (size_t)kRowWidth * i;
+            double* r = rows[p] + (size_t)kRowWidth * (i - part.lo);
             for (int c = 0; c < kRowWidth; ++c) row[c] += r[c];
             std::fill_n(r, kRowWidth, 0.0);
         }
@@ -417,8 +417,15 @@ void System::compute_forces(bool update_history, bool finish_step) {
     const double dt = update_history ? params.dt : 0.0;  // history increment v_t dt
 
     const int64_t e = neighbors.entries();
-    const size_t row_doubles = (size_t)NeighborList::kPartitions * kRowWidth * n + kRowWidth;
-    if (row_storage_.size() != row_doubles) row_storage_.assign(row_doubles, 0.0);
+    // Rows for the grains [lo, hi) of each partition, one block after another.
+    // They are all zero here, so the blocks may move when the list changes.
+    int64_t row_count = 0;
+    for (int p = 0; p < NeighborList::kPartitions; ++p) {
+        row_offset_[p] = row_count;
+        row_count += neighbors.partitions[p].hi - neighbors.partitions[p].lo;
+    }
+    const size_t row_doubles = (size_t)kRowWidth * (row_count + 1);
+    if (row_storage_.size() < row_doubles) row_storage_.assign(row_doubles, 0.0);
     // The set-up evaluation must not advance the history (as LAMMPS, shearupdate = 0).
     std::vector<double> history_scratch(update_history ? 0 : 3 * (size_t)e);
     const PairKernelArgs pk{x, y, z, vx, vy, vz, wx, wy, wz, radius.data(),
@@ -447,7 +454,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
         constexpr int kParts = NeighborList::kPartitions;
         for (int p = kParts * tid / nth; p < kParts * (tid + 1) / nth; ++p) {
             const NeighborList::Partition& part = neighbors.partitions[p];
-            pair_forces(pk, part.k0, part.k1, partition_rows(p));
+            pair_forces(pk, part.k0, part.k1, partition_rows(p), part.lo);
         }
 #pragma omp barrier
         // Phase 2: the per-grain totals (sum_forces).

@@ -112,12 +112,13 @@ private:
     std::vector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
     // Per grain, wind on only: v_x - u(z) and the drag factor of the last force pass.
     std::vector<double> drag_rx_, drag_fac_;
-    // Pair kernel sums (pair_kernel.hpp): kRowWidth doubles per grain for each
-    // of the list's partitions, 64-byte aligned; only a partition's grains
-    // [lo, hi) are ever set or read. All zero between force passes: the
+    // Pair kernel sums (pair_kernel.hpp): kRowWidth doubles for each grain
+    // [lo, hi) of each of the list's partitions, 64-byte aligned, partition p
+    // from row row_offset_[p] on. All zero between force passes: the
     // per-grain totals zero each row they read.
     std::vector<double> row_storage_;
-    double* partition_rows(int p);
+    int64_t row_offset_[NeighborList::kPartitions] = {};
+    double* partition_rows(int p);  // the row of grain lo of partition p
     double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
 };
 
