@@ -269,6 +269,22 @@ double System::kick_and_drift() {
     return m;
 }
 
+// The floor contact of grain i, overlap > 0 (m), with m_eff = m_i (SI §S1.2);
+// update_history stores its new tangential history. Kept out of line: few
+// grains touch the floor, and the per-grain loop stays small without it.
+__attribute__((noinline)) ContactForce System::floor_contact(int i, double overlap, bool update_history) {
+    const size_t n3 = (size_t)n;
+    const double ri = radius[i];
+    double* xs = &floor_history[3 * (size_t)i];
+    const auto& cp = params.contact;
+    const ContactForce cf = contact_force(
+        {0.0, 0.0, 1.0}, overlap, {vel[i], vel[n3 + i], vel[2 * n3 + i]},
+        {ri * omega[i], ri * omega[n3 + i], ri * omega[2 * n3 + i]}, cp.kn, cp.kt, cp.mu,
+        damping_for(mass[i]), update_history ? params.dt : 0.0, {xs[0], xs[1], xs[2]});
+    if (update_history) xs[0] = cf.xi.x, xs[1] = cf.xi.y, xs[2] = cf.xi.z;
+    return cf;
+}
+
 // Phase 2 of a force pass for grains [lo, hi): each grain's own forces
 // (gravity, damping, drag, floor) plus its pair sums (the rows of the pair
 // kernel); with kick_h > 0 (s), then its second half kick and hop tracking.
@@ -337,16 +353,9 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
         }
 
         if (floor) {
-            double* xs = &floor_history[3 * (size_t)i];
             const double overlap = ri - z[i];
             if (overlap > 0.0) {
-                // mobile-floor: m_eff = m_i (SI §S1.2)
-                const double coef = rest ? damping_factor_ * std::sqrt(mi) : mi;
-                const ContactForce cf = contact_force(
-                    {0.0, 0.0, 1.0}, overlap, {vx[i], vy[i], vz[i]},
-                    {ri * wx[i], ri * wy[i], ri * wz[i]}, cp.kn, cp.kt, cp.mu,
-                    {cn_scale * coef, ct_scale * coef}, dt, {xs[0], xs[1], xs[2]});
-                if (update_history) xs[0] = cf.xi.x, xs[1] = cf.xi.y, xs[2] = cf.xi.z;
+                const ContactForce cf = floor_contact(i, overlap, update_history);
                 f0 += cf.force.x;
                 f1 += cf.force.y;
                 f2 += cf.force.z;
@@ -356,6 +365,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
                 ground += cf.force.x;
                 nc = 1;
             } else if (update_history) {
+                double* xs = &floor_history[3 * (size_t)i];
                 xs[0] = xs[1] = xs[2] = 0.0;
             }
         }

@@ -100,6 +100,7 @@ private:
     template <bool kWind>
     void sum_forces(int lo, int hi, bool update_history, double kick_h, double* hist,
                     double& drag_sum, double& ground_sum);
+    ContactForce floor_contact(int i, double overlap, bool update_history);
     void kick_range(double half_dt, int lo, int hi);
     double drift_range(int lo, int hi);
     void ensure_neighbors();
