@@ -115,7 +115,7 @@ def run(scn: Scenario, *, progress: bool = True, bed: SettledBed | None = None,
         if snapshot_writer and snap_every and k % snap_every == 0:
             snapshot_writer(s, k)
         if bar:
-            bar.update(steps_per_out * params.dt)
+            bar.n = (k + 1) * steps_per_out * params.dt  # the same product as total: no overshoot
             bar.set_postfix_str(f"airborne {rec.airborne_count[-1]:.0f}, Q {q * 1e3:.3g} g/(m s)")
     if bar:
         bar.close()
