@@ -306,10 +306,6 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
     double* tx = torque.data();
     double* ty = tx + n;
     double* tz = ty + n;
-    const auto& cp = params.contact;
-    const bool rest = cp.use_restitution;
-    const double cn_scale = rest ? 1.0 : cp.gamma_n, ct_scale = rest ? 1.0 : cp.gamma_t;
-    const double dt = update_history ? params.dt : 0.0;
     const double g = params.gravity, visc = params.viscous_damping;
     const bool floor = params.floor;
     double* rows[NeighborList::kPartitions];
