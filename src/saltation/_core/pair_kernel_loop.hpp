@@ -10,8 +10,8 @@
 //   M load_flags(const uint8_t* p, int count)       p[l] != 0 per lane
 //   void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count, int first)
 // where add_rows adds v to row i and its Newton III mirror to row j (rows
-// starts at grain `first`), lane by lane in entry order. Lanes past `count` (the end of the range) are never
-// stored.
+// starts at grain `first`), lane by lane in entry order. Lanes past `count`
+// (the end of the range) are never stored.
 #pragma once
 #include <algorithm>
 

@@ -392,13 +392,13 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
             // The second half kick (kick_range, per grain), then hop tracking
             // on the new velocity and contacts: only a grain in flight, or
             // one with no contact, has a hop to track.
-            const double hm = kick_h * inv_mass[i], hi = kick_h * inv_inertia[i];
+            const double hm = kick_h * inv_mass[i], hw = kick_h * inv_inertia[i];
             vx[i] += hm * f0;
             vy[i] += hm * f1;
             vz[i] += hm * f2;
-            wx[i] += hi * tx[i];
-            wy[i] += hi * ty[i];
-            wz[i] += hi * tz[i];
+            wx[i] += hw * tx[i];
+            wy[i] += hw * ty[i];
+            wz[i] += hw * tz[i];
             if (airborne[i] || nc == 0) track_hop(i);
         }
     }
