@@ -10,8 +10,10 @@
 #include <cstdint>
 #include <cstring>
 
-// Small functions the vectorised pair kernel must inline (pair_kernel.cpp is
-// compiled for several instruction sets; a call would stop vectorisation).
+// Small functions the vectorised kernels must inline: each kernel file is
+// compiled for one instruction set, and a call out of it would lose its
+// vector registers (pair_kernel_avx512.cpp) or its vectorisation
+// (drag_kernel.cpp).
 #if defined(__GNUC__)
 #define SALTATION_INLINE inline __attribute__((always_inline))
 #else
