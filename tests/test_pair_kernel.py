@@ -1,7 +1,9 @@
 """The pair kernel's instruction-set variants (pair_kernel.hpp) give the same
 contact forces, to rounding, on a dense random packing: many overlaps per
 grain, sliding and sticking contacts, spin, and a tail of entries that does
-not fill a vector."""
+not fill a vector. The packing starts with 95 % of its listed pairs
+overlapping (one-pass kernel) and expands to under 60 % (two-pass kernel),
+so both paths of every variant are compared."""
 
 import numpy as np
 import pytest
@@ -23,8 +25,10 @@ def packing_run(variant):
         s = system(p, pos, rng.uniform(0.8, 1.2, n) * D_M, vel=rng.normal(0, 0.1, (n, 3)),
                    omega=rng.normal(0, 100, (n, 3)))
         f0 = s.forces
+        overlapping = [s.overlapping_pairs / len(s.get_state()["nl_index"])]
         s.advance(30)
-        return f0, s.forces, s.angular_velocities, s.contacts
+        overlapping.append(s.overlapping_pairs / len(s.get_state()["nl_index"]))
+        return f0, s.forces, s.angular_velocities, s.contacts, overlapping
     finally:
         _core.set_pair_kernel(_core.pair_kernels()[0])
 
@@ -32,6 +36,7 @@ def packing_run(variant):
 def test_variants_agree_with_the_scalar_kernel():
     ref = packing_run("scalar")
     assert ref[3].mean() > 1.5  # still ~2 overlaps per grain after 30 steps
+    assert ref[4][0] > 0.6 > ref[4][1]  # both kernel paths (system.cpp, two_pass)
     for variant in _core.pair_kernels():
         got = packing_run(variant)
         # Observed differences: 4e-15 of the largest force, 1e-14 after 30

@@ -160,6 +160,8 @@ NB_MODULE(_core, m) {
         .def_prop_ro("params", [](const System& s) { return s.params; })
         .def_prop_ro("neighbor_builds", [](const System& s) { return s.neighbors.builds; })
         .def_prop_ro("memory_bytes", &System::memory_bytes)
+        .def_prop_ro("overlapping_pairs", &System::overlapping_pairs,
+                     "Overlapping grain pairs at the last force evaluation (the floor not counted).")
         .def_prop_ro("positions", [](const System& s) { return rows_from_soa(s.pos, s.n); })
         .def_prop_ro("velocities", [](const System& s) { return rows_from_soa(s.vel, s.n); })
         .def_prop_ro("angular_velocities",

@@ -228,7 +228,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
 void NeighborList::index_pairs(int n, const uint8_t* frozen) {
     const int64_t e = entries();
     owner.resize(e);
-    to_frozen.resize(e);
+    to_frozen.assign(e + 3, 0);  // padding: the kernels read 4 bytes at an entry
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i)
         for (int64_t k = start[i]; k < start[i + 1]; ++k) {

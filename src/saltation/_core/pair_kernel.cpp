@@ -7,10 +7,10 @@
 namespace saltation {
 
 #ifdef SALTATION_AVX512_KERNEL
-void pair_forces_avx512(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first);
+extern const PairKernelFunctions pair_kernel_avx512;  // pair_kernel_avx512.cpp
 #endif
 #ifdef SALTATION_AVX2_KERNEL
-void pair_forces_avx2(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first);
+extern const PairKernelFunctions pair_kernel_avx2;  // pair_kernel_avx2.cpp
 #endif
 
 namespace {
@@ -20,13 +20,24 @@ struct ScalarRowLanes : ScalarLanes {
     using I = int32_t;
     using O = I;
     static I load_index(const int32_t* p, int) { return *p; }
+    static I gather_index(const int32_t* base, I k) { return base[k]; }
     static T gather(const double* base, I idx) { return base[idx]; }
-    static O owners(const int32_t* p, int) { return *p; }
+    static O owners(I idx, int, int) { return idx; }
     static T gather_owners(const double* base, O i) { return base[i]; }
     static I index_of(O i) { return i; }
     static T load(const double* p, int) { return *p; }
     static void store(double* p, int, T v) { *p = v; }
+    static void scatter(double* base, I k, int, T v) { base[k] = v; }
+    static void store_where(double* p, M where, int, T v) {
+        if (where) *p = v;
+    }
     static M load_flags(const uint8_t* p, int) { return *p != 0; }
+    static M gather_flags(const uint8_t* base, I k) { return base[k] != 0; }
+    static int count_true(M c, int) { return c ? 1 : 0; }
+    static int compress(int32_t* out, int64_t k, M keep, int) {
+        *out = (int32_t)k;
+        return keep ? 1 : 0;
+    }
     static void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int, int first) {
         double* ri = rows + (size_t)kRowWidth * (i - first);
         double* rj = rows + (size_t)kRowWidth * (j - first);
@@ -36,14 +47,9 @@ struct ScalarRowLanes : ScalarLanes {
     }
 };
 
-void pair_forces_scalar(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
-    pair_rows<ScalarRowLanes>(a, k0, k1, rows, first);
-}
-
-using Kernel = void (*)(const PairKernelArgs&, int64_t, int64_t, double*, int);
 struct Variant {
     const char* name;
-    Kernel kernel;
+    const PairKernelFunctions* kernel;
     bool runs;  // this CPU has the instructions
 };
 
@@ -51,15 +57,15 @@ std::vector<Variant> variants() {
     std::vector<Variant> v;
 #ifdef SALTATION_AVX512_KERNEL
     // AVX-512 F, DQ, BW and VL: the x86-64-v4 level the kernel is built for.
-    v.push_back({"avx512", pair_forces_avx512,
+    v.push_back({"avx512", &pair_kernel_avx512,
                  __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
                      __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl")});
 #endif
 #ifdef SALTATION_AVX2_KERNEL
-    v.push_back({"avx2", pair_forces_avx2,
+    v.push_back({"avx2", &pair_kernel_avx2,
                  __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")});
 #endif
-    v.push_back({"scalar", pair_forces_scalar, true});
+    v.push_back({"scalar", &PairKernelOf<ScalarRowLanes>::functions, true});
     return v;
 }
 
@@ -73,8 +79,17 @@ const Variant* find_variant(const std::string& name) {
 const Variant* chosen = find_variant("");  // the widest this CPU runs
 }  // namespace
 
-void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
-    chosen->kernel(a, k0, k1, rows, first);
+int64_t pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
+    return chosen->kernel->range(a, k0, k1, rows, first);
+}
+
+int64_t pair_overlaps(const PairKernelArgs& a, int64_t k0, int64_t k1, int32_t* out) {
+    return chosen->kernel->overlaps(a, k0, k1, out);
+}
+
+void pair_forces_listed(const PairKernelArgs& a, const int32_t* list, int64_t count, double* rows,
+                        int first) {
+    chosen->kernel->listed(a, list, count, rows, first);
 }
 
 std::vector<std::string> pair_kernel_variants() {

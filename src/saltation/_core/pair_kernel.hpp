@@ -28,7 +28,7 @@ struct PairKernelArgs {
     const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius;
     // Neighbour list entries.
     const int32_t *owner, *index;
-    const uint8_t* to_frozen;  // 1 where the partner is frozen
+    const uint8_t* to_frozen;  // 1 where the partner is frozen (3 bytes of padding at the end)
     const double* pair_coef;   // c_n (restitution mode) or m_eff (LAMMPS mode) per entry
     int64_t entries;           // block stride of the history arrays
     double lx, ly;             // periodic box lengths (m)
@@ -42,8 +42,24 @@ struct PairKernelArgs {
 
 // Evaluate entries [k0, k1) and add them to `rows`, which holds only this
 // range's sums: kRowWidth doubles per grain, from grain `first` on, 64-byte
-// aligned.
-void pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first);
+// aligned. Returns the number of overlapping pairs.
+int64_t pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first);
+
+// The same in two passes, for lists where many pairs do not overlap (a
+// saltating bed): pair_overlaps writes the overlapping entries of [k0, k1)
+// to `out`, in order, clears the history of the others, and returns their
+// number; pair_forces_listed then evaluates just those `count` entries. The
+// result is that of pair_forces: a pair that does not overlap adds nothing.
+int64_t pair_overlaps(const PairKernelArgs& a, int64_t k0, int64_t k1, int32_t* out);
+void pair_forces_listed(const PairKernelArgs& a, const int32_t* list, int64_t count, double* rows,
+                        int first);
+
+// One instruction-set variant of the three functions above.
+struct PairKernelFunctions {
+    int64_t (*range)(const PairKernelArgs&, int64_t, int64_t, double*, int);
+    int64_t (*overlaps)(const PairKernelArgs&, int64_t, int64_t, int32_t*);
+    void (*listed)(const PairKernelArgs&, const int32_t*, int64_t, double*, int);
+};
 
 // The kernel is built for several instruction sets, which give the same forces
 // to rounding: "avx512" (8 entries at a time), "avx2" (4) and "scalar" (1). The

@@ -41,10 +41,13 @@ struct Avx2Lanes {
     static SALTATION_INLINE I load_index(const int32_t* p, int count) {
         return _mm_maskload_epi32(p, first32(count));  // lanes past count read grain 0
     }
+    static SALTATION_INLINE I gather_index(const int32_t* base, I k) {
+        return _mm_i32gather_epi32((const int*)base, k, 4);
+    }
     static SALTATION_INLINE T gather(const double* base, I idx) {
         return (T)_mm256_i32gather_pd(base, idx, 8);
     }
-    static SALTATION_INLINE O owners(const int32_t* p, int count) { return load_index(p, count); }
+    static SALTATION_INLINE O owners(I idx, int, int) { return idx; }
     static SALTATION_INLINE T gather_owners(const double* base, O o) { return gather(base, o); }
     static SALTATION_INLINE I index_of(O o) { return o; }
     static SALTATION_INLINE T load(const double* p, int count) {
@@ -53,10 +56,34 @@ struct Avx2Lanes {
     static SALTATION_INLINE void store(double* p, int count, T v) {
         _mm256_maskstore_pd(p, first64(count), (__m256d)v);
     }
+    static SALTATION_INLINE void scatter(double* base, I k, int count, T v) {  // no AVX2 scatter
+        alignas(16) int32_t kk[4];
+        _mm_store_si128((__m128i*)kk, k);
+        for (int l = 0; l < count; ++l) base[kk[l]] = v[l];
+    }
+    static SALTATION_INLINE void store_where(double* p, M where, int count, T v) {
+        _mm256_maskstore_pd(p, _mm256_and_si256((__m256i)where, first64(count)), (__m256d)v);
+    }
+    static SALTATION_INLINE int count_true(M c, int count) {
+        return __builtin_popcount(_mm256_movemask_pd((__m256d)c) & ((1 << count) - 1));
+    }
+    static SALTATION_INLINE int compress(int32_t* out, int64_t k, M keep, int count) {
+        const int m = _mm256_movemask_pd((__m256d)keep) & ((1 << count) - 1);
+        int kept = 0;
+        for (int l = 0; l < 4; ++l)
+            if (m >> l & 1) out[kept++] = (int32_t)(k + l);
+        return kept;
+    }
     static SALTATION_INLINE M load_flags(const uint8_t* p, int count) {
         uint32_t bytes = 0;
         std::memcpy(&bytes, p, count);
         const __m256i f = _mm256_cvtepu8_epi64(_mm_cvtsi32_si128((int)bytes));
+        return (M)_mm256_xor_si256(_mm256_cmpeq_epi64(f, _mm256_setzero_si256()),
+                                   _mm256_set1_epi64x(-1));
+    }
+    static SALTATION_INLINE M gather_flags(const uint8_t* base, I k) {  // reads 3 bytes past base[k]
+        const __m128i bytes = _mm_and_si128(_mm_i32gather_epi32((const int*)base, k, 1), _mm_set1_epi32(0xFF));
+        const __m256i f = _mm256_cvtepi32_epi64(bytes);
         return (M)_mm256_xor_si256(_mm256_cmpeq_epi64(f, _mm256_setzero_si256()),
                                    _mm256_set1_epi64x(-1));
     }
@@ -97,8 +124,6 @@ struct Avx2Lanes {
 };
 }  // namespace
 
-void pair_forces_avx2(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
-    pair_rows<Avx2Lanes>(a, k0, k1, rows, first);
-}
+extern const PairKernelFunctions pair_kernel_avx2 = PairKernelOf<Avx2Lanes>::functions;
 
 }  // namespace saltation

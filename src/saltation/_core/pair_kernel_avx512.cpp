@@ -35,28 +35,31 @@ struct Avx512Lanes {
     static SALTATION_INLINE I load_index(const int32_t* p, int count) {
         return _mm256_maskz_loadu_epi32(lanes_below(count), p);  // lanes past count read grain 0
     }
+    static SALTATION_INLINE I gather_index(const int32_t* base, I k) {
+        return _mm256_i32gather_epi32((const int*)base, k, 4);
+    }
     static SALTATION_INLINE T gather(const double* base, I idx) {
         return (T)_mm512_i32gather_pd(idx, base, 8);
     }
-    // The owners of 8 consecutive entries are sorted, and usually span fewer
-    // than 8 grains: then one masked load of base[first..first+span] and a
+    // The owners of 8 entries in order are sorted, and usually span fewer
+    // than 8 grains: then one masked load of base[lowest..highest] and a
     // permutation replace the gather.
     struct O {
         I idx;
-        const int32_t* first;  // nullptr: span too wide, gather
-        __m512i lane;          // owner - first, per lane
+        int lowest;
+        bool wide;     // span too wide: gather
+        __m512i lane;  // owner - lowest, per lane
         __mmask8 span;
     };
-    static SALTATION_INLINE O owners(const int32_t* p, int count) {
-        const I idx = load_index(p, count);
-        const int span = p[count - 1] - p[0];
-        if (span >= 8) return {idx, nullptr, _mm512_setzero_si512(), 0};
-        const __m512i lane = _mm512_cvtepi32_epi64(_mm256_sub_epi32(idx, _mm256_set1_epi32(p[0])));
-        return {idx, p, lane, lanes_below(span + 1)};
+    static SALTATION_INLINE O owners(I idx, int lowest, int highest) {
+        const int span = highest - lowest;
+        if (span >= 8) return {idx, lowest, true, _mm512_setzero_si512(), 0};
+        const __m512i lane = _mm512_cvtepi32_epi64(_mm256_sub_epi32(idx, _mm256_set1_epi32(lowest)));
+        return {idx, lowest, false, lane, lanes_below(span + 1)};
     }
     static SALTATION_INLINE T gather_owners(const double* base, const O& o) {
-        if (!o.first) return gather(base, o.idx);
-        return (T)_mm512_permutexvar_pd(o.lane, _mm512_maskz_loadu_pd(o.span, base + *o.first));
+        if (o.wide) return gather(base, o.idx);
+        return (T)_mm512_permutexvar_pd(o.lane, _mm512_maskz_loadu_pd(o.span, base + o.lowest));
     }
     static SALTATION_INLINE I index_of(const O& o) { return o.idx; }
     static SALTATION_INLINE T load(const double* p, int count) {
@@ -65,8 +68,29 @@ struct Avx512Lanes {
     static SALTATION_INLINE void store(double* p, int count, T v) {
         _mm512_mask_storeu_pd(p, lanes_below(count), (__m512d)v);
     }
+    static SALTATION_INLINE void scatter(double* base, I k, int count, T v) {
+        _mm512_mask_i32scatter_pd(base, lanes_below(count), k, (__m512d)v, 8);
+    }
+    static SALTATION_INLINE void store_where(double* p, M where, int count, T v) {
+        _mm512_mask_storeu_pd(p, lanes_below(count) & _mm512_movepi64_mask((__m512i)where), (__m512d)v);
+    }
+    static SALTATION_INLINE int count_true(M c, int count) {
+        return __builtin_popcount(lanes_below(count) & _mm512_movepi64_mask((__m512i)c));
+    }
+    static SALTATION_INLINE int compress(int32_t* out, int64_t k, M keep, int count) {
+        const __mmask8 m = lanes_below(count) & _mm512_movepi64_mask((__m512i)keep);
+        const __m256i ks = _mm256_add_epi32(_mm256_set1_epi32((int)k), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+        _mm256_mask_compressstoreu_epi32(out, m, ks);
+        return __builtin_popcount(m);
+    }
     static SALTATION_INLINE M load_flags(const uint8_t* p, int count) {
         const __m512i f = _mm512_cvtepu8_epi64(_mm_maskz_loadu_epi8(lanes_below(count), p));
+        return (M)_mm512_movm_epi64(_mm512_test_epi64_mask(f, f));
+    }
+    static SALTATION_INLINE M gather_flags(const uint8_t* base, I k) {  // reads 3 bytes past base[k]
+        const __m256i bytes = _mm256_and_si256(_mm256_i32gather_epi32((const int*)base, k, 1),
+                                               _mm256_set1_epi32(0xFF));
+        const __m512i f = _mm512_cvtepi32_epi64(bytes);
         return (M)_mm512_movm_epi64(_mm512_test_epi64_mask(f, f));
     }
     // Transpose the 8 slot vectors into 8 rows (one per lane), then add each
@@ -109,8 +133,6 @@ struct Avx512Lanes {
 };
 }  // namespace
 
-void pair_forces_avx512(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
-    pair_rows<Avx512Lanes>(a, k0, k1, rows, first);
-}
+extern const PairKernelFunctions pair_kernel_avx512 = PairKernelOf<Avx512Lanes>::functions;
 
 }  // namespace saltation

@@ -1,13 +1,22 @@
-// The loop of the pair kernel (pair_kernel.hpp), written once over a lanes
+// The loops of the pair kernel (pair_kernel.hpp), written once over a lanes
 // type L (contact.hpp): L::W entries per iteration. Besides the arithmetic of
 // contact.hpp, L supplies
-//   I load_index(const int32_t* p, int count)      entries p[0..count)
+//   I load_index(const int32_t* p, int count)      p[0..count), 0 past count
+//   I gather_index(const int32_t* base, I k)        base[k] per lane
 //   T gather(const double* base, I idx)             base[idx] per lane
-//   O owners(const int32_t* p, int count)           the owners p[0..count) (sorted),
+//   O owners(I idx, int lowest, int highest)        the owners idx (sorted, in
+//                                                   [lowest, highest]), for
 //   T gather_owners(const double* base, const O& o) base[owner] per lane, and
 //   I index_of(const O& o)                          their indices
 //   T load(const double* p, int count), void store(double* p, int count, T v)
+//   void scatter(double* base, I k, int count, T v) base[k] = v per lane
+//   void store_where(double* p, M where, int count, T v)
 //   M load_flags(const uint8_t* p, int count)       p[l] != 0 per lane
+//   M gather_flags(const uint8_t* base, I k)        base[k] != 0 per lane
+//   int compress(int32_t* out, int64_t k, M keep, int count)
+//                                                   writes k + l for the lanes
+//                                                   l < count kept, returns how many
+//   int count_true(M c, int count)                  the lanes l < count where c holds
 //   void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count, int first)
 // where add_rows adds v to row i and its Newton III mirror to row j (rows
 // starts at grain `first`), lane by lane in entry order. Lanes past `count`
@@ -27,44 +36,84 @@ SALTATION_INLINE typename L::T min_image_lanes(typename L::T d, double length) {
     return L::select(d > half, d - length, L::select(d < -half, d + length, d));
 }
 
+// The separation of the pairs (i, j) of a vector of entries.
 template <class L>
-SALTATION_INLINE void pair_rows(const PairKernelArgs& args, int64_t k0, int64_t k1, double* rows,
-                               int first) {
+struct Separation {
+    typename L::T dx, dy, dz, r2, ri, rj, rsum;
+    typename L::M touch;  // the spheres overlap
+};
+
+template <class L, class Gi>
+SALTATION_INLINE Separation<L> separation(const PairKernelArgs& a, const Gi& gi, typename L::I j) {
+    Separation<L> s;
+    s.dx = min_image_lanes<L>(gi(a.x) - L::gather(a.x, j), a.lx);
+    s.dy = min_image_lanes<L>(gi(a.y) - L::gather(a.y, j), a.ly);
+    s.dz = gi(a.z) - L::gather(a.z, j);
+    s.r2 = s.dx * s.dx + s.dy * s.dy + s.dz * s.dz;
+    s.ri = gi(a.radius);
+    s.rj = L::gather(a.radius, j);
+    s.rsum = s.ri + s.rj;
+    s.touch = s.r2 < s.rsum * s.rsum;
+    return s;
+}
+
+// Entries [m0, m1) of the list (kListed false) or entries list[m0..m1)
+// (kListed true, sorted).
+// Returns the number of overlapping pairs.
+template <class L, bool kListed>
+SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64_t m1, const int32_t* list,
+                                  double* rows, int first) {
     // A local copy: the row stores cannot alias it, so its fields stay in registers.
     const PairKernelArgs a = args;
     using T = typename L::T;
     using I = typename L::I;
     const int64_t e = a.entries;
     const T zero = L::splat(0.0), one = L::splat(1.0);
-    for (int64_t k = k0; k < k1; k += L::W) {
-        const int count = (int)std::min<int64_t>(L::W, k1 - k);
-        const typename L::O own = L::owners(a.owner + k, count);
-        const I j = L::load_index(a.index + k, count);
+    int64_t overlapping = 0;
+    for (int64_t m = m0; m < m1; m += L::W) {
+        const int count = (int)std::min<int64_t>(L::W, m1 - m);
+        I ks{};  // the entries, when listed
+        typename L::O own;
+        I j;
+        if constexpr (kListed) {
+            ks = L::load_index(list + m, count);
+            own = L::owners(L::gather_index(a.owner, ks), a.owner[list[m]], a.owner[list[m + count - 1]]);
+            j = L::gather_index(a.index, ks);
+        } else {
+            own = L::owners(L::load_index(a.owner + m, count), a.owner[m], a.owner[m + count - 1]);
+            j = L::load_index(a.index + m, count);
+        }
+        const auto load = [&](const double* base) {
+            if constexpr (kListed) return L::gather(base, ks);
+            else return L::load(base + m, count);
+        };
+        const auto store = [&](double* base, T v) {
+            if constexpr (kListed) L::scatter(base, ks, count, v);
+            else L::store(base + m, count, v);
+        };
         const auto gi = [&](const double* base) { return L::gather_owners(base, own); };
-        const T dx = min_image_lanes<L>(gi(a.x) - L::gather(a.x, j), a.lx);
-        const T dy = min_image_lanes<L>(gi(a.y) - L::gather(a.y, j), a.ly);
-        const T dz = gi(a.z) - L::gather(a.z, j);
-        const T r2 = dx * dx + dy * dy + dz * dz;
-        const T ri = gi(a.radius), rj = L::gather(a.radius, j);
-        const T rsum = ri + rj;
-        const typename L::M touch = r2 < rsum * rsum;
-        const T rinv = L::rsqrt(r2);
-        const T r = r2 * rinv;
-        const Vec3T<T> nrm{dx * rinv, dy * rinv, dz * rinv};
+        const Separation<L> s = separation<L>(a, gi, j);
+        const T rinv = L::rsqrt(s.r2);
+        const T r = s.r2 * rinv;
+        const Vec3T<T> nrm{s.dx * rinv, s.dy * rinv, s.dz * rinv};
         const Vec3T<T> vr{gi(a.vx) - L::gather(a.vx, j), gi(a.vy) - L::gather(a.vy, j),
                           gi(a.vz) - L::gather(a.vz, j)};
-        const Vec3T<T> wr{ri * gi(a.wx) + rj * L::gather(a.wx, j),
-                          ri * gi(a.wy) + rj * L::gather(a.wy, j),
-                          ri * gi(a.wz) + rj * L::gather(a.wz, j)};
-        const T c = L::load(a.pair_coef + k, count);
-        const Vec3T<T> xi0{L::load(a.history_in + k, count), L::load(a.history_in + e + k, count),
-                           L::load(a.history_in + 2 * e + k, count)};
+        const Vec3T<T> wr{s.ri * gi(a.wx) + s.rj * L::gather(a.wx, j),
+                          s.ri * gi(a.wy) + s.rj * L::gather(a.wy, j),
+                          s.ri * gi(a.wz) + s.rj * L::gather(a.wz, j)};
+        const T c = load(a.pair_coef);
+        const Vec3T<T> xi0{load(a.history_in), load(a.history_in + e), load(a.history_in + 2 * e)};
         const ContactForceT<T> cf = contact_force_lanes<L>(
-            nrm, rsum - r, vr, wr, a.kn, a.kt, a.mu, {a.cn_scale * c, a.ct_scale * c}, a.dt, xi0);
+            nrm, s.rsum - r, vr, wr, a.kn, a.kt, a.mu, {a.cn_scale * c, a.ct_scale * c}, a.dt, xi0);
         // A pair that does not overlap exerts nothing and forgets its history.
-        L::store(a.history_out + k, count, L::select(touch, cf.xi.x, zero));
-        L::store(a.history_out + e + k, count, L::select(touch, cf.xi.y, zero));
-        L::store(a.history_out + 2 * e + k, count, L::select(touch, cf.xi.z, zero));
+        const typename L::M touch = s.touch;
+        overlapping += L::count_true(touch, count);
+        store(a.history_out, L::select(touch, cf.xi.x, zero));
+        store(a.history_out + e, L::select(touch, cf.xi.y, zero));
+        store(a.history_out + 2 * e, L::select(touch, cf.xi.z, zero));
+        typename L::M to_frozen;
+        if constexpr (kListed) to_frozen = L::gather_flags(a.to_frozen, ks);
+        else to_frozen = L::load_flags(a.to_frozen + m, count);
         const T fx = L::select(touch, cf.force.x, zero);
         const T v[kRowWidth] = {fx,
                                 L::select(touch, cf.force.y, zero),
@@ -73,9 +122,44 @@ SALTATION_INLINE void pair_rows(const PairKernelArgs& args, int64_t k0, int64_t 
                                 L::select(touch, cf.n_x_ft.y, zero),
                                 L::select(touch, cf.n_x_ft.z, zero),
                                 L::select(touch, one, zero),
-                                L::select(L::load_flags(a.to_frozen + k, count), fx, zero)};
+                                L::select(to_frozen, fx, zero)};
         L::add_rows(rows, L::index_of(own), j, v, count, first);
     }
+    return overlapping;
 }
+
+// The overlapping entries of [k0, k1) to out; the others' history cleared.
+template <class L>
+SALTATION_INLINE int64_t pair_overlaps_of(const PairKernelArgs& args, int64_t k0, int64_t k1, int32_t* out) {
+    const PairKernelArgs a = args;
+    const int64_t e = a.entries;
+    const typename L::T zero = L::splat(0.0);
+    int64_t kept = 0;
+    for (int64_t k = k0; k < k1; k += L::W) {
+        const int count = (int)std::min<int64_t>(L::W, k1 - k);
+        const typename L::O own = L::owners(L::load_index(a.owner + k, count), a.owner[k], a.owner[k + count - 1]);
+        const auto gi = [&](const double* base) { return L::gather_owners(base, own); };
+        const Separation<L> s = separation<L>(a, gi, L::load_index(a.index + k, count));
+        const typename L::M apart = s.r2 >= s.rsum * s.rsum;
+        for (int c = 0; c < 3; ++c) L::store_where(a.history_out + c * e + k, apart, count, zero);
+        kept += L::compress(out + kept, k, s.touch, count);
+    }
+    return kept;
+}
+
+// The three kernel functions of a lanes type (PairKernelFunctions).
+template <class L>
+struct PairKernelOf {
+    static int64_t range(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
+        return pair_rows<L, false>(a, k0, k1, nullptr, rows, first);
+    }
+    static int64_t overlaps(const PairKernelArgs& a, int64_t k0, int64_t k1, int32_t* out) {
+        return pair_overlaps_of<L>(a, k0, k1, out);
+    }
+    static void listed(const PairKernelArgs& a, const int32_t* list, int64_t count, double* rows, int first) {
+        pair_rows<L, true>(a, 0, count, list, rows, first);
+    }
+    static constexpr PairKernelFunctions functions{range, overlaps, listed};
+};
 
 }  // namespace saltation

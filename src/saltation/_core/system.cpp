@@ -451,7 +451,13 @@ void System::compute_forces(bool update_history, bool finish_step) {
         time = steps * params.dt;
     }
 
-#pragma omp parallel reduction(+ : drag_sum, ground_sum)
+    // Two passes (overlapping pairs first) when most listed pairs were apart
+    // in the last force pass, as in saltation with its long list; the
+    // result is the same either way.
+    const bool two_pass = last_overlaps_ >= 0 && 5 * last_overlaps_ < 3 * e;  // fewer than 60 %
+    if (two_pass) overlap_list_.resize(e);
+    int64_t overlaps = 0;
+#pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps)
     {
         const int tid = thread_id(), nth = num_threads();
         // Phase 1: every list entry (pair_kernel.hpp), partition by partition;
@@ -460,7 +466,14 @@ void System::compute_forces(bool update_history, bool finish_step) {
         constexpr int kParts = NeighborList::kPartitions;
         for (int p = kParts * tid / nth; p < kParts * (tid + 1) / nth; ++p) {
             const NeighborList::Partition& part = neighbors.partitions[p];
-            pair_forces(pk, part.k0, part.k1, partition_rows(p), part.lo);
+            if (two_pass) {
+                int32_t* list = overlap_list_.data() + part.k0;
+                const int64_t count = pair_overlaps(pk, part.k0, part.k1, list);
+                pair_forces_listed(pk, list, count, partition_rows(p), part.lo);
+                overlaps += count;
+            } else {
+                overlaps += pair_forces(pk, part.k0, part.k1, partition_rows(p), part.lo);
+            }
         }
 #pragma omp barrier
         // Phase 2: the per-grain totals (sum_forces).
@@ -477,6 +490,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
     }
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;
+    last_overlaps_ = overlaps;
     if (bin_drag) {
         const double tr = params.wind.relaxation_time;
         const double w = tr > 0.0 ? std::min(1.0, fb * params.dt / tr) : 1.0;
@@ -711,7 +725,7 @@ size_t System::memory_bytes() const {
         b += v->capacity() * sizeof(double);
     b += frozen.capacity() + airborne.capacity();
     b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);
-    b += row_storage_.capacity() * sizeof(double);
+    b += row_storage_.capacity() * sizeof(double) + overlap_list_.capacity() * sizeof(int32_t);
     return b + neighbors.memory_bytes();
 }
 

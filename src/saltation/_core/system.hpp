@@ -87,6 +87,8 @@ public:
     int64_t steps = 0;
 
     size_t memory_bytes() const;
+    // Overlapping grain pairs at the last force evaluation (the floor not counted).
+    int64_t overlapping_pairs() const { return last_overlaps_; }
 
 private:
     void validate() const;
@@ -120,6 +122,10 @@ private:
     std::vector<double> row_storage_;
     int64_t row_offset_[NeighborList::kPartitions] = {};
     double* partition_rows(int p);  // the row of grain lo of partition p
+    // Overlapping entries of the current pass (two-pass kernel), and how many
+    // pairs overlapped in the last pass (-1 before the first).
+    std::vector<int32_t> overlap_list_;
+    int64_t last_overlaps_ = -1;
     double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
 };
 
