@@ -10,9 +10,9 @@ along x, then 2 000 steps to relax the seams).
 - W1, the settled bed, contacts only. "lammps-damping": gamma_n = gamma_t
   fixed (the e = 0.9 value for the mean pair), like for like with LAMMPS
   pair gran/hooke/history + fix wall/gran, 1 and 2 MPI ranks split along x.
-  LAMMPS runs twice: with the skin run.skin_dm, and with the skin
-  saltation's adaptive policy chose on that bed (same list cutoff, so the
-  same pairs are examined). "restitution": saltation's default damping.
+  LAMMPS runs twice: with the skin LAMMPS_SKIN_DM = 0.2 d_m, and with the
+  skin saltation's adaptive policy chose on that bed (same list cutoff, so
+  the same pairs are examined). "restitution": saltation's default damping.
 - W2, saltation in progress at u* = 0.4 m/s: the small bed under the wind
   with feedback, 10 grains injected, --saltation-time seconds simulated; the
   big bed is that state tiled 10 times (the box is periodic in x, so the
@@ -52,6 +52,9 @@ SMALL = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=3000))
 BIG = Scenario(box=Box(lx_dm=200, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=30000))
 TILES = 10
 USTAR = 0.4
+# LAMMPS's skin (d_m), as in every run since session 1; on the bed at rest it
+# also runs with the skin saltation chose (see the docstring).
+LAMMPS_SKIN_DM = 0.2
 
 
 def lammps_gamma(scn: Scenario) -> float:
@@ -160,7 +163,7 @@ def main():
                         w = prm.wind
                         drag = {"ustar": w.ustar, "kappa": w.kappa, "z0": w.z0, "h0": s.h0,
                                 "rho_f": w.rho_f, "mu_f": w.mu_f}
-                    skins = [sc.run.skin_dm * sc.d_m] + ([skin] if not wind else [])
+                    skins = [LAMMPS_SKIN_DM * sc.d_m] + ([skin] if not wind else [])
                     for k, sk in enumerate(skins):
                         data, pfile = lammps_peer.write_inputs(
                             tmp, f"{label}-{name[:2]}-{k}", st["pos"], st["radii"], rho,

@@ -160,7 +160,9 @@ class Run(_Model):
     duration: float = Field(10.0, gt=0, description="simulated time (s)")
     dt: Optional[float] = Field(None, gt=0, description="s; default t_c/30 of the lightest pair")
     output_interval: float = Field(0.01, gt=0, description="s between time-series points")
-    skin_dm: float = Field(0.2, gt=0, description="largest Verlet skin (d_m)")
+    skin_dm: float = Field(0.4, gt=0, description=(
+        "largest Verlet skin (d_m); 0.4 is the fastest on a saltating bed "
+        "(docs/benchmarks/README.md)"))
     skin_min_dm: float = Field(0.02, gt=0, description=(
         "smallest Verlet skin (d_m): each list build picks 100 v_max dt within "
         "[skin_min_dm, skin_dm]; equal values fix the skin"))
