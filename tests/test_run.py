@@ -24,7 +24,9 @@ def result(tmp_path_factory):
         "name": "tiny", "seed": 3,
         "box": {"lx_dm": 6.0, "ly_dm": 5.0, "lz_dm": 150.0},
         "bed": {"delta0_dm": 3.0},
-        "wind": {"ustar": USTAR, "inject": 3},
+        # 8 injected grains: with 3, one realization in 8 (seeds 1-4, AVX-512
+        # and AVX2 kernels) let saltation all but die; with 8 all 8 sustain it
+        "wind": {"ustar": USTAR, "inject": 8},
         "run": {"duration": 1.2, "threads": 1},
         "output": {"directory": str(out), "bed_directory": str(out / "beds")},
     })
@@ -49,8 +51,9 @@ def test_momentum_balance(result):
     """d(sum m v_x)/dt = drag + ground force: over the steady window the mean
     of drag + ground equals the change of momentum over the window (sampling
     every 10 steps gives the rest); and in steady state it vanishes within
-    its noise. That noise is large in so short a run: the standard error is
-    about a quarter of the drag (5.3e-8 N against 2.2e-7 N at seed 3)."""
+    its noise. That noise is large in so short a run: the standard error was
+    about a quarter of the drag (5.3e-8 N against 2.2e-7 N, seed 3 with 3
+    injected grains)."""
     scn, ds = result
     steady = (ds.time >= ds.steady_onset).values
     drag = ds.drag_x.values[steady]
