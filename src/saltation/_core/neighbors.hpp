@@ -21,12 +21,15 @@ struct Box {
     double lx, ly, lz;  // m; periodic in x and y
 };
 
-// Minimum-image separation along a periodic axis (antisymmetric in the sign of d).
-SALTATION_INLINE double min_image(double d, double length) {
+// Minimum-image separation along a periodic axis (antisymmetric in the sign
+// of d), per lane of a lanes type (contact.hpp), and for one double.
+template <class L>
+SALTATION_INLINE typename L::T min_image_lanes(typename L::T d, double length) {
     const double half = 0.5 * length;
-    if (d > half) return d - length;
-    if (d < -half) return d + length;
-    return d;
+    return L::select(d > half, d - length, L::select(d < -half, d + length, d));
+}
+SALTATION_INLINE double min_image(double d, double length) {
+    return min_image_lanes<ScalarLanes>(d, length);
 }
 
 class NeighborList {

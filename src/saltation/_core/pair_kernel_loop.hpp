@@ -25,16 +25,10 @@
 #include <algorithm>
 
 #include "contact.hpp"
+#include "neighbors.hpp"  // min_image_lanes
 #include "pair_kernel.hpp"
 
 namespace saltation {
-
-// Minimum-image separation along a periodic axis (neighbors.hpp), per lane.
-template <class L>
-SALTATION_INLINE typename L::T min_image_lanes(typename L::T d, double length) {
-    const double half = 0.5 * length;
-    return L::select(d > half, d - length, L::select(d < -half, d + length, d));
-}
 
 // The separation of the pairs (i, j) of a vector of entries.
 template <class L>

@@ -318,13 +318,21 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
     }
     double drag = 0.0, ground = 0.0;
     for (int i = lo; i < hi; ++i) {
+        // The pair sums: this grain's row in each partition that touches it,
+        // zeroed once read for the next pass (a frozen grain's too: it may be
+        // a partner).
+        double row[kRowWidth] = {};
+        for (int p = 0; p < NeighborList::kPartitions; ++p) {
+            const NeighborList::Partition& part = neighbors.partitions[p];
+            if (i < part.lo || i >= part.hi) continue;
+            double* r = rows[p] + (size_t)kRowWidth * (i - part.lo);
+            for (int c = 0; c < kRowWidth; ++c) row[c] += r[c];
+            std::fill_n(r, kRowWidth, 0.0);
+        }
         if (frozen[i]) {
             fx[i] = fy[i] = fz[i] = 0.0;
             tx[i] = ty[i] = tz[i] = 0.0;
             contacts[i] = 0;
-            for (int p = 0; p < NeighborList::kPartitions; ++p)  // it may be a partner
-                if (i >= neighbors.partitions[p].lo && i < neighbors.partitions[p].hi)
-                    std::fill_n(rows[p] + (size_t)kRowWidth * (i - neighbors.partitions[p].lo), kRowWidth, 0.0);
             continue;
         }
         const double mi = mass[i], ri = radius[i];
@@ -366,16 +374,6 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
             }
         }
 
-        // The pair sums: this grain's row in each partition that touches it,
-        // zeroed once read for the next pass.
-        double row[kRowWidth] = {};
-        for (int p = 0; p < NeighborList::kPartitions; ++p) {
-            const NeighborList::Partition& part = neighbors.partitions[p];
-            if (i < part.lo || i >= part.hi) continue;
-            double* r = rows[p] + (size_t)kRowWidth * (i - part.lo);
-            for (int c = 0; c < kRowWidth; ++c) row[c] += r[c];
-            std::fill_n(r, kRowWidth, 0.0);
-        }
         f0 += row[kRowFx];
         f1 += row[kRowFy];
         f2 += row[kRowFz];
