@@ -230,6 +230,41 @@ def test_adaptive_skin_finds_every_contact():
         assert np.array_equal(s.contacts, overlaps_per_grain(s))
 
 
+def test_list_rebuilt_exactly_when_a_grain_moved_half_the_skin():
+    """The Verlet criterion, step by step: the list is rebuilt on a step if
+    and only if some grain then stands more than half the skin from where it
+    was at the last build. (The core skips measuring displacements while
+    the sum of dt max|v| since the build is below 0.45 skin; this checks
+    that the shortcut never delays a build, and never adds one.)"""
+    rng = np.random.default_rng(8)
+    L = 8 * D_M
+    p = params(L, L, 8 * D_M, dt=DT)
+    pos, vel = random_gas(150, L, rng, speed=0.5)
+    vel[:100] *= 0.05  # most grains slow, so the fastest ones set the bound
+    s = system(p, pos, np.full(150, D_M), vel=vel)
+
+    def farthest(a, b):
+        d = (a - b).reshape(3, -1)
+        for c, length in ((0, p.lx), (1, p.ly)):
+            d[c] -= length * np.round(d[c] / length)
+        return np.sqrt((d ** 2).sum(axis=0).max())
+
+    st = s.get_state()
+    builds, rebuilt = s.neighbor_builds, 0
+    for _ in range(600):
+        s.advance(1)
+        new = s.get_state()
+        moved = farthest(new["pos"], st["nl_ref_pos"])
+        if s.neighbor_builds > builds:
+            rebuilt += 1
+            assert moved > 0.5 * st["nl_skin"]
+            assert np.array_equal(new["nl_ref_pos"], new["pos"])
+        else:
+            assert moved <= 0.5 * st["nl_skin"]
+        builds, st = s.neighbor_builds, new
+    assert rebuilt >= 5
+
+
 def test_box_too_narrow_for_the_largest_skin_is_refused():
     """The skin may grow to run.skin_dm during a run, so the 3-cell minimum of
     the cell grid is checked against it at construction, not at a later build."""

@@ -277,6 +277,7 @@ NB_MODULE(_core, m) {
             assign(rows, nl_history, 3 * s.neighbors.index.size(), "nl_history");
             s.neighbors.set_history_rows(rows.data());
             assign(s.neighbors.ref_pos, nl_ref_pos, n3, "nl_ref_pos");
+            s.neighbors.moved_bound = INFINITY;  // unknown: measure displacements
             s.neighbors.skin = nl_skin;
             s.steps = steps;
             s.time = steps * s.params.dt;

@@ -214,6 +214,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     }
 
     ref_pos.assign(pos, pos + 3 * (size_t)n);
+    moved_bound = 0.0;
     this->skin = skin;
     // The previous list and the sorted copies are only needed during a build.
     std::vector<double>().swap(sorted_pos_);

@@ -9,6 +9,7 @@
 // its frozen neighbours, so every pair is evaluated once. Frozen grains hold
 // no list, so frozen-frozen pairs never appear (SI §S1.2).
 #pragma once
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -47,6 +48,10 @@ public:
     std::vector<double> ref_pos;
     int64_t builds = 0;
     double skin = 0.0;  // skin of the last build (m); valid while no grain moved > skin/2
+    // An upper bound on how far any grain moved since the last build (m):
+    // the sum over steps of dt max|v|, kept by System; infinite when unknown
+    // (ref_pos set from outside).
+    double moved_bound = INFINITY;
     // Derived from start and index by index_pairs(): the grain owning each
     // entry, whether its partner is frozen, and the entries split into
     // kPartitions fixed shares for the pair kernel (pair_kernel.hpp). A share

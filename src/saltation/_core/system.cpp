@@ -215,17 +215,19 @@ void System::kick_range(double h, int lo, int hi) {
     }
 }
 
-double System::drift_range(int lo, int hi) {
+double System::drift_range(int lo, int hi, bool exact) {
     const double dt = params.dt;
     double* x = pos.data();
     double* y = x + n;
     double* z = y + n;
     double* vz = vel.data() + 2 * (size_t)n;
     const double lx = params.lx, ly = params.ly, lz = params.lz;
-    // Largest squared displacement since the last list build (skin criterion).
+    // exact: the largest squared displacement since the last list build
+    // (skin criterion); otherwise the largest squared speed, or infinity if
+    // the top wall reflected a grain.
     const double* ref = neighbors.ref_pos.data();
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
-    double m = have_ref ? 0.0 : INFINITY;
+    double m = have_ref || !exact ? 0.0 : INFINITY;
     for (int i = lo; i < hi; ++i) {
         if (frozen[i]) continue;
         x[i] += dt * vel[i];
@@ -245,8 +247,11 @@ double System::drift_range(int lo, int hi) {
         if (params.top_wall && z[i] + radius[i] > lz && vz[i] > 0.0) {
             z[i] = 2.0 * (lz - radius[i]) - z[i];
             vz[i] = -vz[i];
+            if (!exact) m = INFINITY;
         }
-        if (have_ref) {
+        if (!exact) {
+            m = std::max(m, vel[i] * vel[i] + vel[n + i] * vel[n + i] + vz[i] * vz[i]);
+        } else if (have_ref) {
             const double dx = min_image(x[i] - ref[i], lx);
             const double dy = min_image(y[i] - ref[n + i], ly);
             const double dz = z[i] - ref[2 * (size_t)n + i];
@@ -258,13 +263,38 @@ double System::drift_range(int lo, int hi) {
 
 double System::kick_and_drift() {
     const double h = 0.5 * params.dt;
+    // While the bound on the motion since the list build is well below half
+    // the skin, the drift only tracks the largest speed: no grain can have
+    // moved far enough to need a new list, and the displacements need not
+    // be measured. Past 0.9 of it (room for rounding) they are, every step,
+    // until the next build; the list is rebuilt on exactly the same steps.
+    const double limit = 0.45 * neighbors.skin;
+    const bool exact = !(neighbors.moved_bound < limit) || neighbors.ref_pos.size() != 3 * (size_t)n;
     double m = 0.0;
 #pragma omp parallel reduction(max : m)
     {
         int lo, hi;
         grain_range(n, thread_id(), num_threads(), lo, hi);
         kick_range(h, lo, hi);
-        m = drift_range(lo, hi);
+        m = drift_range(lo, hi, exact);
+    }
+    if (exact) return m;
+    neighbors.moved_bound += params.dt * std::sqrt(m);
+    return neighbors.moved_bound < limit ? 0.0 : largest_displacement2();
+}
+
+double System::largest_displacement2() const {
+    const double* ref = neighbors.ref_pos.data();
+    if (neighbors.ref_pos.size() != 3 * (size_t)n) return INFINITY;
+    const double* x = pos.data();
+    double m = 0.0;
+#pragma omp parallel for schedule(static) reduction(max : m)
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        const double dx = min_image(x[i] - ref[i], params.lx);
+        const double dy = min_image(x[n + i] - ref[n + i], params.ly);
+        const double dz = x[2 * (size_t)n + i] - ref[2 * (size_t)n + i];
+        m = std::max(m, dx * dx + dy * dy + dz * dz);
     }
     return m;
 }

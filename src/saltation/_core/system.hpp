@@ -104,7 +104,8 @@ private:
                     double& drag_sum, double& ground_sum);
     ContactForce floor_contact(int i, double overlap, bool update_history);
     void kick_range(double half_dt, int lo, int hi);
-    double drift_range(int lo, int hi);
+    double drift_range(int lo, int hi, bool exact);
+    double largest_displacement2() const;  // m^2, since the last list build
     void ensure_neighbors();
     void rebuild_if_moved(double max_disp2);
     double choose_skin() const;
