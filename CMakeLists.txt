@@ -30,9 +30,14 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_
   # The AVX-512 and AVX2 pair kernels, each called only on CPUs that have it
   # (pair_kernel.cpp).
   target_sources(_core PRIVATE src/saltation/_core/pair_kernel_avx512.cpp
-                               src/saltation/_core/pair_kernel_avx2.cpp)
+                               src/saltation/_core/pair_kernel_avx2.cpp
+                               src/saltation/_core/grain_pass_avx512.cpp)
   set_source_files_properties(src/saltation/_core/pair_kernel_avx512.cpp
     PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-mtune=icelake-server;-mprefer-vector-width=512")
+  # The per-grain totals with AVX-512, without fused multiply-adds: bit for
+  # bit those of system.cpp's baseline build (grain_pass.hpp).
+  set_source_files_properties(src/saltation/_core/grain_pass_avx512.cpp
+    PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-mtune=icelake-server;-ffp-contract=off")
   set_source_files_properties(src/saltation/_core/pair_kernel_avx2.cpp
     PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
   target_compile_definitions(_core PRIVATE SALTATION_AVX512_KERNEL SALTATION_AVX2_KERNEL)

@@ -101,6 +101,14 @@ std::vector<std::string> pair_kernel_variants() {
 
 std::string pair_kernel_variant() { return chosen->name; }
 
+namespace {
+bool vector_grains_allowed = true;
+}
+
+void set_vector_grain_pass(bool on) { vector_grains_allowed = on; }
+
+bool vector_grain_pass() { return vector_grains_allowed && std::string(chosen->name) == "avx512"; }
+
 void set_pair_kernel_variant(const std::string& name) {
     const Variant* v = name.empty() ? nullptr : find_variant(name);
     if (!v) {

@@ -4,6 +4,7 @@
 // nothing but this kernel, so no shared inline function is built with them.
 #include <immintrin.h>
 
+#include "avx512_transpose.hpp"
 #include "pair_kernel_loop.hpp"
 
 namespace saltation {
@@ -96,25 +97,8 @@ struct Avx512Lanes {
     // Transpose the 8 slot vectors into 8 rows (one per lane), then add each
     // lane's row to its owner's and the mirrored row to its partner's.
     static SALTATION_INLINE void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count, int first) {
-        __m512d t[8], s[8], row[8];
-        for (int c = 0; c < 8; c += 2) {
-            t[c] = _mm512_unpacklo_pd((__m512d)v[c], (__m512d)v[c + 1]);      // lanes 0 2 4 6
-            t[c + 1] = _mm512_unpackhi_pd((__m512d)v[c], (__m512d)v[c + 1]);  // lanes 1 3 5 7
-        }
-        const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
-        const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
-        for (int c = 0; c < 8; c += 4)
-            for (int odd = 0; odd < 2; ++odd) {
-                // slots c..c+3 of lanes (0|1, 4|5) and (2|3, 6|7)
-                s[c + 2 * odd] = _mm512_permutex2var_pd(t[c + odd], lo, t[c + 2 + odd]);
-                s[c + 2 * odd + 1] = _mm512_permutex2var_pd(t[c + odd], hi, t[c + 2 + odd]);
-            }
-        // s[0]: lanes 0 and 4, s[1]: 2 and 6, s[2]: 1 and 5, s[3]: 3 and 7 (slots 0-3); s[4..7] slots 4-7.
-        const int lane_of[4] = {0, 2, 1, 3};
-        for (int q = 0; q < 4; ++q) {
-            row[lane_of[q]] = _mm512_shuffle_f64x2(s[q], s[q + 4], 0x44);
-            row[lane_of[q] + 4] = _mm512_shuffle_f64x2(s[q], s[q + 4], 0xEE);
-        }
+        __m512d row[8];
+        transpose8x8(reinterpret_cast<const __m512d(&)[8]>(v), row);
         alignas(32) int32_t ii[8], jj[8];
         _mm256_store_si256((__m256i*)ii, i);
         _mm256_store_si256((__m256i*)jj, j);

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "drag_kernel.hpp"
+#include "grain_pass.hpp"
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -484,6 +485,26 @@ void System::compute_forces(bool update_history, bool finish_step) {
     // result is the same either way.
     const bool two_pass = last_overlaps_ >= 0 && 5 * last_overlaps_ < 3 * e;  // fewer than 60 %
     if (two_pass) overlap_list_.resize(e);
+    // Without wind the AVX-512 variant sums the grains 8 at a time (grain_pass.hpp).
+    const bool vector_grains = !wind_on && vector_grain_pass();
+    constexpr int kParts = NeighborList::kPartitions;
+    double* part_rows[kParts];
+    int part_lo[kParts], part_hi[kParts];
+    for (int p = 0; p < kParts; ++p) {
+        part_rows[p] = partition_rows(p);
+        part_lo[p] = neighbors.partitions[p].lo;
+        part_hi[p] = neighbors.partitions[p].hi;
+    }
+    const GrainPassArgs grains{z, mass.data(), radius.data(), inv_mass.data(), inv_inertia.data(),
+                               vel.data(), vel.data() + n, vel.data() + 2 * (size_t)n,
+                               omega.data(), omega.data() + n, omega.data() + 2 * (size_t)n,
+                               force.data(), force.data() + n, force.data() + 2 * (size_t)n,
+                               torque.data(), torque.data() + n, torque.data() + 2 * (size_t)n,
+                               frozen.data(), airborne.data(), contacts.data(), floor_history.data(),
+                               kParts, part_rows, part_lo, part_hi, params.gravity,
+                               params.viscous_damping, params.floor, update_history,
+                               finish_step ? 0.5 * params.dt : 0.0, this, &System::floor_contact_of,
+                               &System::track_hop_of};
     int64_t overlaps = 0;
 #pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps)
     {
@@ -491,7 +512,6 @@ void System::compute_forces(bool update_history, bool finish_step) {
         // Phase 1: every list entry (pair_kernel.hpp), partition by partition;
         // each thread takes consecutive partitions, whose grains are mostly
         // the ones it sums next.
-        constexpr int kParts = NeighborList::kPartitions;
         for (int p = kParts * tid / nth; p < kParts * (tid + 1) / nth; ++p) {
             const NeighborList::Partition& part = neighbors.partitions[p];
             if (two_pass) {
@@ -514,6 +534,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
         }
         const double kick_h = finish_step ? 0.5 * params.dt : 0.0;
         if (wind_on) sum_forces<true>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
+        else if (vector_grains) sum_forces_avx512(grains, lo, hi, ground_sum);
         else sum_forces<false>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
     }
     last_drag_x = drag_sum;
@@ -537,6 +558,12 @@ void System::advance(int64_t n_steps) {
         if (steps % mp.profile_period == 0) sample_profiles();
     }
 }
+
+ContactForce System::floor_contact_of(void* system, int i, double overlap, bool update_history) {
+    return static_cast<System*>(system)->floor_contact(i, overlap, update_history);
+}
+
+void System::track_hop_of(void* system, int i) { static_cast<System*>(system)->track_hop(i); }
 
 void System::track_hop(int i) {
     // A hop starts when a grain loses its last contact and ends when it makes

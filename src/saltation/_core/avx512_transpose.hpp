@@ -1,0 +1,34 @@
+// The 8 x 8 transpose of doubles in AVX-512 registers: out[c][l] = in[l][c].
+// Only for files compiled with -march=x86-64-v4 (pair_kernel_avx512.cpp,
+// grain_pass_avx512.cpp); always inlined, so no copy built for AVX-512 can
+// stand in for another file's.
+#pragma once
+#include <immintrin.h>
+
+#include "contact.hpp"  // SALTATION_INLINE
+
+namespace saltation {
+
+SALTATION_INLINE void transpose8x8(const __m512d (&in)[8], __m512d (&out)[8]) {
+    __m512d t[8], s[8];
+    for (int c = 0; c < 8; c += 2) {
+        t[c] = _mm512_unpacklo_pd(in[c], in[c + 1]);      // lanes 0 2 4 6
+        t[c + 1] = _mm512_unpackhi_pd(in[c], in[c + 1]);  // lanes 1 3 5 7
+    }
+    const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+    const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+    for (int c = 0; c < 8; c += 4)
+        for (int odd = 0; odd < 2; ++odd) {
+            // rows c..c+3 of lanes (0|1, 4|5) and (2|3, 6|7)
+            s[c + 2 * odd] = _mm512_permutex2var_pd(t[c + odd], lo, t[c + 2 + odd]);
+            s[c + 2 * odd + 1] = _mm512_permutex2var_pd(t[c + odd], hi, t[c + 2 + odd]);
+        }
+    // s[0]: lanes 0 and 4, s[1]: 2 and 6, s[2]: 1 and 5, s[3]: 3 and 7 (rows 0-3); s[4..7] rows 4-7.
+    const int lane_of[4] = {0, 2, 1, 3};
+    for (int q = 0; q < 4; ++q) {
+        out[lane_of[q]] = _mm512_shuffle_f64x2(s[q], s[q + 4], 0x44);
+        out[lane_of[q] + 4] = _mm512_shuffle_f64x2(s[q], s[q + 4], 0xEE);
+    }
+}
+
+}  // namespace saltation
