@@ -1,11 +1,12 @@
-// The per-grain totals of a force pass without wind (System::sum_forces),
-// 8 grains at a time with AVX-512 (grain_pass_avx512.cpp). Each grain's pair
+// Per-grain passes 8 grains at a time with AVX-512 (grain_pass_avx512.cpp):
+// the first half kick and the drift, and the per-grain totals of a force
+// pass without wind (System::sum_forces). Each grain's pair
 // sums (its rows of the pair kernel, pair_kernel.hpp) plus gravity and the
 // global viscous damping give its force and torque; the floor contact and
 // hop tracking stay scalar, called back into System for the few grains that
-// need them. The operations are System::sum_forces<false>'s, in the same
-// order, and the file is compiled without fused multiply-adds, so the
-// result is bit for bit the scalar one.
+// need them. The operations are the scalar passes', in the same order, and
+// the file is compiled without fused multiply-adds, so the result is bit for
+// bit the scalar one.
 #pragma once
 #include <cstdint>
 
@@ -33,6 +34,24 @@ struct GrainPassArgs {
     ContactForce (*floor_contact)(void* system, int i, double overlap, bool update_history);
     void (*track_hop)(void* system, int i);
 };
+
+// The first half kick and the drift (System::kick_range, drift_range), 8
+// grains at a time: v += h F / m, w += h T / I, then x += dt v for mobile
+// grains, with the periodic wrap in x and y and the specular top wall.
+struct KickDriftArgs {
+    double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
+    const double *fx, *fy, *fz, *tx, *ty, *tz;  // N, N m
+    const double *inv_mass, *inv_inertia, *radius;
+    const uint8_t* frozen;
+    int32_t* image_x;
+    const double *ref_x, *ref_y, *ref_z;  // positions at the last list build, or null
+    double half_dt, dt, lx, ly, lz;
+    bool top_wall;
+    bool exact;  // return the largest squared displacement from ref, else the largest squared speed
+};
+
+// Grains [lo, hi): returns what System::drift_range returns.
+double kick_drift_avx512(const KickDriftArgs& a, int lo, int hi);
 
 // Grains [lo, hi); ground accumulates the x-force of the floor and of frozen
 // partners on them, grain by grain (N).

@@ -271,13 +271,29 @@ double System::kick_and_drift() {
     // until the next build; the list is rebuilt on exactly the same steps.
     const double limit = 0.45 * neighbors.skin;
     const bool exact = !(neighbors.moved_bound < limit) || neighbors.ref_pos.size() != 3 * (size_t)n;
+    const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
+    const double* ref = neighbors.ref_pos.data();
+    const KickDriftArgs kd{pos.data(), pos.data() + n, pos.data() + 2 * (size_t)n,
+                           vel.data(), vel.data() + n, vel.data() + 2 * (size_t)n,
+                           omega.data(), omega.data() + n, omega.data() + 2 * (size_t)n,
+                           force.data(), force.data() + n, force.data() + 2 * (size_t)n,
+                           torque.data(), torque.data() + n, torque.data() + 2 * (size_t)n,
+                           inv_mass.data(), inv_inertia.data(), radius.data(), frozen.data(),
+                           image_x.data(), have_ref ? ref : nullptr, have_ref ? ref + n : nullptr,
+                           have_ref ? ref + 2 * (size_t)n : nullptr, h, params.dt, params.lx,
+                           params.ly, params.lz, params.top_wall, exact};
+    const bool vector = vector_grain_pass();
     double m = 0.0;
 #pragma omp parallel reduction(max : m)
     {
         int lo, hi;
         grain_range(n, thread_id(), num_threads(), lo, hi);
-        kick_range(h, lo, hi);
-        m = drift_range(lo, hi, exact);
+        if (vector) {
+            m = kick_drift_avx512(kd, lo, hi);
+        } else {
+            kick_range(h, lo, hi);
+            m = drift_range(lo, hi, exact);
+        }
     }
     if (exact) return m;
     neighbors.moved_bound += params.dt * std::sqrt(m);
@@ -486,7 +502,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
     const bool two_pass = last_overlaps_ >= 0 && 5 * last_overlaps_ < 3 * e;  // fewer than 60 %
     if (two_pass) overlap_list_.resize(e);
     // Without wind the AVX-512 variant sums the grains 8 at a time (grain_pass.hpp).
-    const bool vector_grains = !wind_on && vector_grain_pass();
+    const bool vector_grains = !wind_on && vector_grain_pass();  // (the kick and drift too)
     constexpr int kParts = NeighborList::kPartitions;
     double* part_rows[kParts];
     int part_lo[kParts], part_hi[kParts];
