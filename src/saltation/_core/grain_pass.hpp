@@ -54,7 +54,8 @@ struct KickDriftArgs {
 double kick_drift_avx512(const KickDriftArgs& a, int lo, int hi);
 
 // Grains [lo, hi); ground accumulates the x-force of the floor and of frozen
-// partners on them, grain by grain (N).
+// partners on them (N), as 8 partial sums (grain i in sum (i - lo) % 8)
+// added in order at the end, like sum_forces.
 void sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, double& ground);
 
 }  // namespace saltation

@@ -18,7 +18,7 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground
     const __m512d neg_visc = _mm512_set1_pd(-a.viscous_damping);
     const __m512d kick_h = _mm512_set1_pd(a.kick_h);
     const __m512d sign = _mm512_set1_pd(-0.0);  // xor: exact negation, as unary minus
-    double ground = ground_sum;
+    __m512d ground = zero;  // lane l: the grains lo + l + 8k (sum_forces)
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
         const __mmask8 in = (__mmask8)((1u << count) - 1u);
@@ -59,11 +59,12 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground
         _mm512_store_pd(t[0], _mm512_mul_pd(nvi, wx));
         _mm512_store_pd(t[1], _mm512_mul_pd(nvi, wy));
         _mm512_store_pd(t[2], _mm512_mul_pd(nvi, wz));
-        alignas(64) double floor_fx[8] = {};
-        alignas(32) int32_t on_floor[8] = {};
+        alignas(64) double floor_fx[8];
+        _mm512_store_pd(floor_fx, zero);
+        __mmask8 touching = 0;  // on the floor
         if (a.floor) {
             const __m512d overlap = _mm512_sub_pd(ri, _mm512_maskz_loadu_pd(in, a.z + i));
-            const __mmask8 touching = mobile & _mm512_cmp_pd_mask(overlap, zero, _CMP_GT_OQ);
+            touching = mobile & _mm512_cmp_pd_mask(overlap, zero, _CMP_GT_OQ);
             alignas(64) double ov[8], rr[8];
             _mm512_store_pd(ov, overlap);
             _mm512_store_pd(rr, ri);
@@ -77,7 +78,6 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground
                 t[1][l] -= rr[l] * cf.n_x_ft.y;
                 t[2][l] -= rr[l] * cf.n_x_ft.z;
                 floor_fx[l] = cf.force.x;
-                on_floor[l] = 1;
             }
             if (a.update_history) {  // no floor contact: no floor history
                 const unsigned clear = mobile & ~touching;
@@ -97,8 +97,9 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground
         const __m512d t0 = _mm512_maskz_sub_pd(mobile, _mm512_load_pd(t[0]), _mm512_mul_pd(ri, sum[kRowNx]));
         const __m512d t1 = _mm512_maskz_sub_pd(mobile, _mm512_load_pd(t[1]), _mm512_mul_pd(ri, sum[kRowNy]));
         const __m512d t2 = _mm512_maskz_sub_pd(mobile, _mm512_load_pd(t[2]), _mm512_mul_pd(ri, sum[kRowNz]));
-        const __m256i nc = _mm256_maskz_add_epi32(
-            mobile, _mm256_load_si256((const __m256i*)on_floor), _mm512_cvttpd_epi32(sum[kRowContacts]));
+        const __m256i pairs = _mm512_cvttpd_epi32(sum[kRowContacts]);
+        const __m256i nc = _mm256_maskz_mov_epi32(
+            mobile, _mm256_mask_add_epi32(pairs, touching, pairs, _mm256_set1_epi32(1)));
         _mm512_mask_storeu_pd(a.fx + i, in, f0);
         _mm512_mask_storeu_pd(a.fy + i, in, f1);
         _mm512_mask_storeu_pd(a.fz + i, in, f2);
@@ -106,14 +107,9 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground
         _mm512_mask_storeu_pd(a.ty + i, in, t1);
         _mm512_mask_storeu_pd(a.tz + i, in, t2);
         _mm256_mask_storeu_epi32(a.contacts + i, in, nc);
-        // The ground's x-force on these grains, grain by grain as the scalar pass adds it.
-        alignas(64) double gfx[8];
-        _mm512_store_pd(gfx, sum[kRowGroundFx]);
-        for (unsigned m = mobile; m; m &= m - 1) {
-            const int l = __builtin_ctz(m);
-            if (on_floor[l]) ground += floor_fx[l];
-            ground += gfx[l];
-        }
+        // The ground's x-force on these grains: the floor's, then the frozen partners'.
+        ground = _mm512_mask_add_pd(ground, touching, ground, _mm512_load_pd(floor_fx));
+        ground = _mm512_mask_add_pd(ground, mobile, ground, sum[kRowGroundFx]);
         if (a.kick_h != 0.0) {
             // The second half kick, then hop tracking for a grain in flight or with no contact.
             const __m512d hm = _mm512_mul_pd(kick_h, _mm512_maskz_loadu_pd(in, a.inv_mass + i));
@@ -130,7 +126,9 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground
             for (unsigned m = hop; m; m &= m - 1) a.track_hop(a.system, i + __builtin_ctz(m));
         }
     }
-    ground_sum = ground;
+    alignas(64) double lanes[8];
+    _mm512_store_pd(lanes, ground);
+    for (const double g : lanes) ground_sum += g;
 }
 
 namespace {

@@ -363,7 +363,10 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
         drag_factors({drag_a_.data(), drag_k_.data(), drag_rx_.data(), vy, vz, drag_fac_.data()},
                      lo, hi);
     }
-    double drag = 0.0, ground = 0.0;
+    // The ground's x-force in 8 partial sums, grain i in sum (i - lo) % 8,
+    // added up in order at the end: the order of the 8-wide pass
+    // (grain_pass.hpp), which gives the same total to the bit.
+    double drag = 0.0, ground[8] = {};
     for (int i = lo; i < hi; ++i) {
         // The pair sums: this grain's row in each partition that touches it,
         // zeroed once read for the next pass (a frozen grain's too: it may be
@@ -413,7 +416,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
                 t0 -= ri * cf.n_x_ft.x;
                 t1 -= ri * cf.n_x_ft.y;
                 t2 -= ri * cf.n_x_ft.z;
-                ground += cf.force.x;
+                ground[(i - lo) & 7] += cf.force.x;
                 nc = 1;
             } else if (update_history) {
                 double* xs = &floor_history[3 * (size_t)i];
@@ -425,7 +428,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
         f1 += row[kRowFy];
         f2 += row[kRowFz];
         nc += (int)row[kRowContacts];
-        ground += row[kRowGroundFx];
+        ground[(i - lo) & 7] += row[kRowGroundFx];
         fx[i] = f0;
         fy[i] = f1;
         fz[i] = f2;
@@ -448,7 +451,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
         }
     }
     drag_sum += drag;
-    ground_sum += ground;
+    for (const double g : ground) ground_sum += g;
 }
 
 void System::compute_forces(bool update_history, bool finish_step) {
