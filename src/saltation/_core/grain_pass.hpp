@@ -1,6 +1,6 @@
 // Per-grain passes 8 grains at a time with AVX-512 (grain_pass_avx512.cpp):
 // the first half kick and the drift, and the per-grain totals of a force
-// pass without wind (System::sum_forces). Each grain's pair
+// pass (System::sum_forces). Each grain's pair
 // sums (its rows of the pair kernel, pair_kernel.hpp) plus gravity and the
 // global viscous damping give its force and torque; the floor contact and
 // hop tracking stay scalar, called back into System for the few grains that
@@ -29,6 +29,11 @@ struct GrainPassArgs {
     double gravity, viscous_damping;  // m/s^2, 1/s
     bool floor, update_history;
     double kick_h;  // s; 0: no second half kick and no hop tracking
+    // The wind (System::prepare_drag): v_x - u(z) (m/s) and the drag factor
+    // (kg/s) per grain, and the wind cell of each grain (-1 below h0);
+    // drag_rx null without wind.
+    const double *drag_rx, *drag_fac;
+    const int32_t* drag_cell;
     // Back into System: the floor contact of grain i at overlap (m), and its hop tracking.
     void* system;
     ContactForce (*floor_contact)(void* system, int i, double overlap, bool update_history);
@@ -53,9 +58,11 @@ struct KickDriftArgs {
 // Grains [lo, hi): returns what System::drift_range returns.
 double kick_drift_avx512(const KickDriftArgs& a, int lo, int hi);
 
-// Grains [lo, hi); ground accumulates the x-force of the floor and of frozen
-// partners on them (N), as 8 partial sums (grain i in sum (i - lo) % 8)
-// added in order at the end, like sum_forces.
-void sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, double& ground);
+// Grains [lo, hi). drag accumulates the x-drag on them and ground the x-force
+// of the floor and of frozen partners (N), each as 8 partial sums (grain i
+// in sum (i - lo) % 8) added in order at the end, like sum_forces; with
+// hist (feedback steps), each grain's x-drag is added to hist[its cell].
+void sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, double* hist, double& drag,
+                       double& ground);
 
 }  // namespace saltation

@@ -11,14 +11,15 @@
 
 namespace saltation {
 
-void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground_sum) {
+void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, double& drag_sum,
+                       double& ground_sum) {
     const GrainPassArgs a = args;  // a local copy: the stores cannot alias its fields
     const __m512d zero = _mm512_setzero_pd();
     const __m512d g = _mm512_set1_pd(a.gravity), visc = _mm512_set1_pd(a.viscous_damping);
     const __m512d neg_visc = _mm512_set1_pd(-a.viscous_damping);
     const __m512d kick_h = _mm512_set1_pd(a.kick_h);
     const __m512d sign = _mm512_set1_pd(-0.0);  // xor: exact negation, as unary minus
-    __m512d ground = zero;  // lane l: the grains lo + l + 8k (sum_forces)
+    __m512d ground = zero, drag = zero;  // lane l: the grains lo + l + 8k (sum_forces)
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
         const __mmask8 in = (__mmask8)((1u << count) - 1u);
@@ -59,6 +60,23 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground
         _mm512_store_pd(t[0], _mm512_mul_pd(nvi, wx));
         _mm512_store_pd(t[1], _mm512_mul_pd(nvi, wy));
         _mm512_store_pd(t[2], _mm512_mul_pd(nvi, wz));
+        if (a.drag_rx) {
+            // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
+            const __m512d fac = _mm512_maskz_loadu_pd(in, a.drag_fac + i);
+            const __m512d dx = _mm512_mul_pd(_mm512_xor_pd(fac, sign), _mm512_maskz_loadu_pd(in, a.drag_rx + i));
+            _mm512_store_pd(f[0], _mm512_add_pd(_mm512_load_pd(f[0]), dx));
+            _mm512_store_pd(f[1], _mm512_sub_pd(_mm512_load_pd(f[1]), _mm512_mul_pd(fac, vy)));
+            _mm512_store_pd(f[2], _mm512_sub_pd(_mm512_load_pd(f[2]), _mm512_mul_pd(fac, vz)));
+            drag = _mm512_mask_add_pd(drag, mobile, drag, dx);
+            if (hist) {  // in grain order, as the scalar pass adds them
+                alignas(64) double d[8];
+                _mm512_store_pd(d, dx);
+                for (unsigned m = mobile; m; m &= m - 1) {
+                    const int l = __builtin_ctz(m), c = a.drag_cell[i + l];
+                    if (c >= 0) hist[c] += d[l];
+                }
+            }
+        }
         alignas(64) double floor_fx[8];
         _mm512_store_pd(floor_fx, zero);
         __mmask8 touching = 0;  // on the floor
@@ -127,6 +145,8 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double& ground
         }
     }
     alignas(64) double lanes[8];
+    _mm512_store_pd(lanes, drag);
+    for (const double d : lanes) drag_sum += d;
     _mm512_store_pd(lanes, ground);
     for (const double g : lanes) ground_sum += g;
 }

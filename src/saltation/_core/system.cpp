@@ -97,6 +97,7 @@ void System::resize_per_grain() {
     drag_k_.resize(n);
     drag_rx_.resize(params.wind.enabled ? n : 0);
     drag_fac_.resize(params.wind.enabled ? n : 0);
+    drag_cell_.resize(params.wind.enabled ? n : 0);
     for (int i = 0; i < n; ++i) {
         // I = m d^2 / 10 (solid sphere, DESIGN §2.1)
         const double d = 2.0 * radius[i];
@@ -332,6 +333,20 @@ __attribute__((noinline)) ContactForce System::floor_contact(int i, double overl
     return cf;
 }
 
+void System::prepare_drag(int lo, int hi, bool cells) {
+    // Eq. 1 for grains [lo, hi): v_x - u(z), then the drag factors in one
+    // vectorised loop; with cells, the wind cell of each grain (-1 below h0)
+    // for the drag histogram of the feedback.
+    const double* z = pos.data() + 2 * (size_t)n;
+    const double* vx = vel.data();
+    for (int i = lo; i < hi; ++i) drag_rx_[i] = vx[i] - wind.velocity(z[i]);
+    if (cells)
+        for (int i = lo; i < hi; ++i) drag_cell_[i] = wind.cell_of(z[i]);
+    drag_factors({drag_a_.data(), drag_k_.data(), drag_rx_.data(), vx + n, vx + 2 * (size_t)n,
+                  drag_fac_.data()},
+                 lo, hi);
+}
+
 // Phase 2 of a force pass for grains [lo, hi): each grain's own forces
 // (gravity, damping, drag, floor) plus its pair sums (the rows of the pair
 // kernel); with kick_h > 0 (s), then its second half kick and hop tracking.
@@ -357,16 +372,11 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
     const bool floor = params.floor;
     double* rows[NeighborList::kPartitions];
     for (int p = 0; p < NeighborList::kPartitions; ++p) rows[p] = partition_rows(p);
-    if constexpr (kWind) {
-        // Eq. 1 for these grains, the drag factors in one vectorised loop.
-        for (int i = lo; i < hi; ++i) drag_rx_[i] = vx[i] - wind.velocity(z[i]);
-        drag_factors({drag_a_.data(), drag_k_.data(), drag_rx_.data(), vy, vz, drag_fac_.data()},
-                     lo, hi);
-    }
-    // The ground's x-force in 8 partial sums, grain i in sum (i - lo) % 8,
-    // added up in order at the end: the order of the 8-wide pass
-    // (grain_pass.hpp), which gives the same total to the bit.
-    double drag = 0.0, ground[8] = {};
+    if constexpr (kWind) prepare_drag(lo, hi, hist != nullptr);
+    // The drag and the ground's x-force in 8 partial sums each, grain i in
+    // sum (i - lo) % 8, added up in order at the end: the order of the
+    // 8-wide pass (grain_pass.hpp), which gives the same totals to the bit.
+    double drag[8] = {}, ground[8] = {};
     for (int i = lo; i < hi; ++i) {
         // The pair sums: this grain's row in each partition that touches it,
         // zeroed once read for the next pass (a frozen grain's too: it may be
@@ -399,11 +409,8 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
             f0 += dx;
             f1 -= fac * vy[i];
             f2 -= fac * vz[i];
-            drag += dx;
-            if (hist) {
-                const int c = wind.cell_of(z[i]);
-                if (c >= 0) hist[c] += dx;
-            }
+            drag[(i - lo) & 7] += dx;
+            if (hist && drag_cell_[i] >= 0) hist[drag_cell_[i]] += dx;
         }
 
         if (floor) {
@@ -450,7 +457,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
             if (airborne[i] || nc == 0) track_hop(i);
         }
     }
-    drag_sum += drag;
+    for (const double d : drag) drag_sum += d;
     for (const double g : ground) ground_sum += g;
 }
 
@@ -504,8 +511,8 @@ void System::compute_forces(bool update_history, bool finish_step) {
     // result is the same either way.
     const bool two_pass = last_overlaps_ >= 0 && 5 * last_overlaps_ < 3 * e;  // fewer than 60 %
     if (two_pass) overlap_list_.resize(e);
-    // Without wind the AVX-512 variant sums the grains 8 at a time (grain_pass.hpp).
-    const bool vector_grains = !wind_on && vector_grain_pass();  // (the kick and drift too)
+    // The AVX-512 variant sums the grains 8 at a time (grain_pass.hpp).
+    const bool vector_grains = vector_grain_pass();
     constexpr int kParts = NeighborList::kPartitions;
     double* part_rows[kParts];
     int part_lo[kParts], part_hi[kParts];
@@ -522,7 +529,9 @@ void System::compute_forces(bool update_history, bool finish_step) {
                                frozen.data(), airborne.data(), contacts.data(), floor_history.data(),
                                kParts, part_rows, part_lo, part_hi, params.gravity,
                                params.viscous_damping, params.floor, update_history,
-                               finish_step ? 0.5 * params.dt : 0.0, this, &System::floor_contact_of,
+                               finish_step ? 0.5 * params.dt : 0.0,
+                               wind_on ? drag_rx_.data() : nullptr, drag_fac_.data(),
+                               drag_cell_.data(), this, &System::floor_contact_of,
                                &System::track_hop_of};
     int64_t overlaps = 0;
 #pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps)
@@ -552,9 +561,14 @@ void System::compute_forces(bool update_history, bool finish_step) {
             std::fill(hist, hist + hist_cells, 0.0);
         }
         const double kick_h = finish_step ? 0.5 * params.dt : 0.0;
-        if (wind_on) sum_forces<true>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
-        else if (vector_grains) sum_forces_avx512(grains, lo, hi, ground_sum);
-        else sum_forces<false>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
+        if (vector_grains) {
+            if (wind_on) prepare_drag(lo, hi, hist != nullptr);
+            sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum);
+        } else if (wind_on) {
+            sum_forces<true>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
+        } else {
+            sum_forces<false>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
+        }
     }
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;
@@ -797,6 +811,7 @@ size_t System::memory_bytes() const {
                           &inv_inertia, &floor_history, &liftoff, &drag_a_, &drag_k_, &drag_rx_,
                           &drag_fac_})
         b += v->capacity() * sizeof(double);
+    b += drag_cell_.capacity() * sizeof(int32_t);
     b += frozen.capacity() + airborne.capacity();
     b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);
     b += row_storage_.capacity() * sizeof(double) + overlap_list_.capacity() * sizeof(int32_t);
