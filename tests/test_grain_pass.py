@@ -19,6 +19,8 @@ pytestmark = pytest.mark.skipif("avx512" not in _core.pair_kernels(),
 def run(vector: bool, viscous: float, lz_dm: float, speed: float, ustar: float):
     """A falling, bouncing heap of 203 grains on the floor, 15 of them
     frozen; under the wind (feedback on) when ustar > 0 (m/s)."""
+    chosen = _core.pair_kernel()
+    _core.set_pair_kernel("avx512")
     _core.set_vector_grain_pass(vector)
     try:
         rng = np.random.default_rng(11)
@@ -43,6 +45,7 @@ def run(vector: bool, viscous: float, lz_dm: float, speed: float, ustar: float):
                 s.neighbor_builds, s.wind_nodes_tau_p)
     finally:
         _core.set_vector_grain_pass(True)
+        _core.set_pair_kernel(chosen)
 
 
 @pytest.mark.parametrize("viscous, lz_dm, speed, ustar",
