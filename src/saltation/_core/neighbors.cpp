@@ -103,19 +103,27 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         int32_t begin[27], end[27];
     };
     const int64_t plane = (int64_t)g.nx * g.ny;
+    // The periodic neighbour columns c - 1, c, c + 1 of column c of count.
+    auto around = [](int c, int count, int (&out)[3]) {
+        out[0] = c == 0 ? count - 1 : c - 1;
+        out[1] = c;
+        out[2] = c == count - 1 ? 0 : c + 1;
+    };
     auto set_stencil = [&](int64_t id, Stencil& st) {
         st.cell = id;
         st.count = 0;
         const int64_t iz = id / plane - 1;
-        const int iy = (int)((id % plane) / g.nx);
-        const int ix = (int)(id % g.nx);
+        const int64_t in_plane = id - (iz + 1) * plane;
+        const int iy = (int)(in_plane / g.nx);
+        const int ix = (int)(in_plane - (int64_t)iy * g.nx);
+        int jxs[3], jys[3];
+        around(ix, g.nx, jxs);
+        around(iy, g.ny, jys);
         for (int dz = -1; dz <= 1; ++dz) {
             const int64_t jz = iz + dz;
             if (jz < -1) continue;
-            for (int dy = -1; dy <= 1; ++dy) {
-                const int jy = (iy + dy + g.ny) % g.ny;
-                for (int dx = -1; dx <= 1; ++dx) {
-                    const int jx = (ix + dx + g.nx) % g.nx;
+            for (const int jy : jys) {
+                for (const int jx : jxs) {
                     const int64_t target = g.cell_id(jx, jy, jz);
                     const uint32_t b = g.bucket(target);
                     st.target[st.count] = target;
@@ -128,24 +136,33 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     };
     // Append to out every candidate j of grain i (slot si in bucket order):
     // within radius_i + radius_j + skin, in the cells around i, and (half
-    // list) mobile j > i or any frozen j.
+    // list) mobile j > i or any frozen j. Branch-free: which candidates pass
+    // is close to a coin toss (j > i half the time), so each slot's test is
+    // computed whole and the cursor advances by its outcome.
     auto find_candidates = [&](int si, Stencil& st, std::vector<int32_t>& out) {
         const int i = bucket_items_[si];
         if (sorted_cell_[si] != st.cell) set_stencil(sorted_cell_[si], st);
         const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si] + skin;
+        size_t slots = 0;
+        for (int c = 0; c < st.count; ++c) slots += st.end[c] - st.begin[c];
+        size_t kept = out.size();
+        out.resize(kept + slots);
+        int32_t* dst = out.data();
         for (int c = 0; c < st.count; ++c) {
             const int64_t target = st.target[c];
             for (int32_t s = st.begin[c]; s < st.end[c]; ++s) {
-                if (sorted_cell_[s] != target) continue;
                 const int j = bucket_items_[s];
-                if (j == i || (!frozen[j] && j < i)) continue;
                 const double ddx = min_image(xi - px[s], box.lx);
                 const double ddy = min_image(yi - py[s], box.ly);
                 const double ddz = zi - pz[s];
                 const double rc = ri + pr[s];
-                if (ddx * ddx + ddy * ddy + ddz * ddz < rc * rc) out.push_back(j);
+                const bool keep = (sorted_cell_[s] == target) & (j != i) & ((frozen[j] != 0) | (j > i)) &
+                                  (ddx * ddx + ddy * ddy + ddz * ddz < rc * rc);
+                dst[kept] = j;
+                kept += keep;
             }
         }
+        out.resize(kept);
     };
 
     // Keep the previous list to carry the tangential history over.
