@@ -31,12 +31,15 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_
   # (pair_kernel.cpp).
   target_sources(_core PRIVATE src/saltation/_core/pair_kernel_avx512.cpp
                                src/saltation/_core/pair_kernel_avx2.cpp
-                               src/saltation/_core/grain_pass_avx512.cpp)
+                               src/saltation/_core/grain_pass_avx512.cpp
+                               src/saltation/_core/neighbor_search_avx512.cpp)
   set_source_files_properties(src/saltation/_core/pair_kernel_avx512.cpp
     PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-mtune=icelake-server;-mprefer-vector-width=512")
-  # The per-grain totals with AVX-512, without fused multiply-adds: bit for
-  # bit those of system.cpp's baseline build (grain_pass.hpp).
+  # The per-grain passes and the neighbour search's candidate test with
+  # AVX-512, without fused multiply-adds: bit for bit those of the baseline
+  # build (grain_pass.hpp, neighbor_search.hpp).
   set_source_files_properties(src/saltation/_core/grain_pass_avx512.cpp
+                              src/saltation/_core/neighbor_search_avx512.cpp
     PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-mtune=icelake-server;-ffp-contract=off")
   set_source_files_properties(src/saltation/_core/pair_kernel_avx2.cpp
     PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")

@@ -1,6 +1,6 @@
 """The per-grain passes 8 grains at a time (grain_pass.hpp, AVX-512: the kick
-and drift, and the per-grain totals without wind) are bit for bit the
-scalar ones: the same operations in the same order, compiled without fused
+and drift, the per-grain totals, and the neighbour search's candidate test,
+neighbor_search.hpp) are bit for bit the scalar ones: the same operations in the same order, compiled without fused
 multiply-adds. Covered: frozen grains, floor contacts, global viscous
 damping, the wind's drag and its feedback histogram, grains in flight (hop tracking), the periodic wrap (image counts),
 the specular top wall, list builds from both skin checks, a count of grains

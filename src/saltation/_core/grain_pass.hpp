@@ -9,6 +9,7 @@
 // bit the scalar one.
 #pragma once
 #include <cstdint>
+#include <cstdlib>
 
 #include "contact.hpp"
 
@@ -56,13 +57,23 @@ struct KickDriftArgs {
 };
 
 // Grains [lo, hi): returns what System::drift_range returns.
+#ifdef SALTATION_AVX512_KERNEL
 double kick_drift_avx512(const KickDriftArgs& a, int lo, int hi);
+#else
+inline double kick_drift_avx512(const KickDriftArgs&, int, int) { std::abort(); }
+#endif
 
 // Grains [lo, hi). drag accumulates the x-drag on them and ground the x-force
 // of the floor and of frozen partners (N), each as 8 partial sums (grain i
 // in sum (i - lo) % 8) added in order at the end, like sum_forces; with
 // hist (feedback steps), each grain's x-drag is added to hist[its cell].
+#ifdef SALTATION_AVX512_KERNEL
 void sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, double* hist, double& drag,
                        double& ground);
+#else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
+inline void sum_forces_avx512(const GrainPassArgs&, int, int, double*, double&, double&) {
+    std::abort();
+}
+#endif
 
 }  // namespace saltation

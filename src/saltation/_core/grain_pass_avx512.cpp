@@ -1,11 +1,11 @@
-// The per-grain totals without wind (grain_pass.hpp) on 8 grains at a time.
+// The per-grain passes (grain_pass.hpp) on 8 grains at a time.
 // This file alone is compiled with -march=x86-64-v4 -ffp-contract=off
 // (CMakeLists.txt); System calls it only when the AVX-512 pair kernel is
 // in use, so only on a CPU that has those instructions. It includes nothing
 // whose out-of-line copies another file could pick up (std containers).
 #include <immintrin.h>
 
-#include "avx512_transpose.hpp"
+#include "avx512_util.hpp"
 #include "grain_pass.hpp"
 #include "pair_kernel.hpp"  // kRowWidth, RowSlot
 
@@ -150,17 +150,6 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
     _mm512_store_pd(lanes, ground);
     for (const double g : lanes) ground_sum += g;
 }
-
-namespace {
-// min_image (neighbors.hpp) on 8 lanes: d - L where d > L/2, d + L where d < -L/2.
-inline __m512d min_image8(__m512d d, double length) {
-    const __m512d half = _mm512_set1_pd(0.5 * length), len = _mm512_set1_pd(length);
-    const __mmask8 above = _mm512_cmp_pd_mask(d, half, _CMP_GT_OQ);
-    const __mmask8 below = _mm512_cmp_pd_mask(d, _mm512_sub_pd(_mm512_setzero_pd(), half), _CMP_LT_OQ);
-    d = _mm512_mask_add_pd(d, below & ~above, d, len);
-    return _mm512_mask_sub_pd(d, above, d, len);
-}
-}  // namespace
 
 double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
     const KickDriftArgs a = args;

@@ -1,5 +1,8 @@
 #include "neighbors.hpp"
 
+#include "neighbor_search.hpp"
+#include "pair_kernel.hpp"  // vector_grain_pass
+
 #include <algorithm>
 #include <climits>
 #include <cmath>
@@ -77,6 +80,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     // search reads, so that a cell's grains are contiguous in memory.
     sorted_pos_.resize(4 * (size_t)n);
     sorted_cell_.resize(n);
+    sorted_frozen_.resize(n);
     double* px = sorted_pos_.data();
     double* py = px + n;
     double* pz = py + n;
@@ -87,6 +91,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             const int32_t s = fill[bucket_of_[i]]++;
             bucket_items_[s] = i;
             sorted_cell_[s] = cell_of_[i];
+            sorted_frozen_[s] = frozen[i];
             px[s] = x[i];
             py[s] = y[i];
             pz[s] = z[i];
@@ -139,9 +144,21 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     // list) mobile j > i or any frozen j. Branch-free: which candidates pass
     // is close to a coin toss (j > i half the time), so each slot's test is
     // computed whole and the cursor advances by its outcome.
+    const bool vector = vector_grain_pass();
+    const CandidateArgs ca{px, py, pz, pr, sorted_cell_.data(), bucket_items_.data(),
+                           sorted_frozen_.data(), box.lx, box.ly, skin};
     auto find_candidates = [&](int si, Stencil& st, std::vector<int32_t>& out) {
         const int i = bucket_items_[si];
         if (sorted_cell_[si] != st.cell) set_stencil(sorted_cell_[si], st);
+        if (vector) {  // the same test 8 slots at a time (neighbor_search.hpp)
+            size_t slots = 0;
+            for (int c = 0; c < st.count; ++c) slots += st.end[c] - st.begin[c];
+            const size_t before = out.size();
+            out.resize(before + slots);
+            out.resize(before + find_candidates_avx512(ca, si, st.target, st.begin, st.end,
+                                                       st.count, out.data() + before));
+            return;
+        }
         const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si] + skin;
         size_t slots = 0;
         for (int c = 0; c < st.count; ++c) slots += st.end[c] - st.begin[c];
@@ -236,6 +253,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     // The previous list and the sorted copies are only needed during a build.
     std::vector<double>().swap(sorted_pos_);
     std::vector<int64_t>().swap(sorted_cell_);
+    std::vector<uint8_t>().swap(sorted_frozen_);
     std::vector<int64_t>().swap(old_start_);
     std::vector<int32_t>().swap(old_index_);
     std::vector<double>().swap(old_history_);
@@ -293,6 +311,7 @@ size_t NeighborList::memory_bytes() const {
            cell_of_.capacity() * sizeof(int64_t) + bucket_of_.capacity() * sizeof(uint32_t) +
            (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +
            sorted_pos_.capacity() * sizeof(double) + sorted_cell_.capacity() * sizeof(int64_t) +
+           sorted_frozen_.capacity() +
            old_start_.capacity() * sizeof(int64_t) + old_index_.capacity() * sizeof(int32_t) +
            old_history_.capacity() * sizeof(double);
 }

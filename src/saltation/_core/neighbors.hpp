@@ -89,6 +89,7 @@ private:
     std::vector<int32_t> bucket_start_, bucket_items_;  // bucket_items_: grains in bucket order
     std::vector<double> sorted_pos_;                     // x, y, z, radius blocks in bucket order
     std::vector<int64_t> sorted_cell_;                   // cell id in bucket order
+    std::vector<uint8_t> sorted_frozen_;                 // frozen flag in bucket order
     std::vector<std::vector<int32_t>> thread_buffer_;    // candidates found by each thread
     std::vector<int64_t> old_start_;
     std::vector<int32_t> old_index_;

@@ -65,13 +65,13 @@ struct PairKernelFunctions {
 // to rounding: "avx512" (8 entries at a time), "avx2" (4) and "scalar" (1). The
 // widest this CPU runs is used unless another is chosen (for tests and
 // benchmarks); the choice holds for the whole process. With "avx512" the
-// first half kick and drift, and the per-grain totals without wind, run 8
-// grains at a time as well (grain_pass.hpp).
+// first half kick and drift, the per-grain totals (grain_pass.hpp) and the
+// neighbour search's candidate test (neighbor_search.hpp) run 8 at a time too.
 std::vector<std::string> pair_kernel_variants();  // those this CPU can run, widest first
 std::string pair_kernel_variant();
 void set_pair_kernel_variant(const std::string& name);  // std::invalid_argument if not runnable
-// Whether the per-grain passes run 8 grains at a time (grain_pass.hpp): with
-// the avx512 variant unless switched off (for the test that compares them).
+// Whether those passes run 8 at a time: with the avx512 variant unless
+// switched off (for the test that compares them with the scalar ones).
 bool vector_grain_pass();
 void set_vector_grain_pass(bool on);
 

@@ -4,7 +4,7 @@
 // nothing but this kernel, so no shared inline function is built with them.
 #include <immintrin.h>
 
-#include "avx512_transpose.hpp"
+#include "avx512_util.hpp"
 #include "pair_kernel_loop.hpp"
 
 namespace saltation {

@@ -1,7 +1,6 @@
-// The 8 x 8 transpose of doubles in AVX-512 registers: out[c][l] = in[l][c].
-// Only for files compiled with -march=x86-64-v4 (pair_kernel_avx512.cpp,
-// grain_pass_avx512.cpp); always inlined, so no copy built for AVX-512 can
-// stand in for another file's.
+// Small AVX-512 helpers, only for files compiled with -march=x86-64-v4
+// (pair_kernel_avx512.cpp, grain_pass_avx512.cpp, neighbor_search_avx512.cpp);
+// always inlined, so no copy built for AVX-512 can stand in for another file's.
 #pragma once
 #include <immintrin.h>
 
@@ -9,6 +8,7 @@
 
 namespace saltation {
 
+// The 8 x 8 transpose of doubles: out[c][l] = in[l][c].
 SALTATION_INLINE void transpose8x8(const __m512d (&in)[8], __m512d (&out)[8]) {
     __m512d t[8], s[8];
     for (int c = 0; c < 8; c += 2) {
@@ -29,6 +29,15 @@ SALTATION_INLINE void transpose8x8(const __m512d (&in)[8], __m512d (&out)[8]) {
         out[lane_of[q]] = _mm512_shuffle_f64x2(s[q], s[q + 4], 0x44);
         out[lane_of[q] + 4] = _mm512_shuffle_f64x2(s[q], s[q + 4], 0xEE);
     }
+}
+
+// min_image (neighbors.hpp) on 8 lanes: d - L where d > L/2, d + L where d < -L/2.
+SALTATION_INLINE __m512d min_image8(__m512d d, double length) {
+    const __m512d half = _mm512_set1_pd(0.5 * length), len = _mm512_set1_pd(length);
+    const __mmask8 above = _mm512_cmp_pd_mask(d, half, _CMP_GT_OQ);
+    const __mmask8 below = _mm512_cmp_pd_mask(d, _mm512_sub_pd(_mm512_setzero_pd(), half), _CMP_LT_OQ);
+    d = _mm512_mask_add_pd(d, below & ~above, d, len);
+    return _mm512_mask_sub_pd(d, above, d, len);
 }
 
 }  // namespace saltation

@@ -1,0 +1,33 @@
+// The candidate test of the neighbour search (NeighborList::build), for the
+// 8-wide variant in neighbor_search_avx512.cpp.
+#pragma once
+#include <cstdint>
+#include <cstdlib>
+
+namespace saltation {
+
+// The grains in bucket order (neighbors.cpp): positions and radii (m), cell
+// ids, grain indices and frozen flags per slot; the box and the skin (m).
+struct CandidateArgs {
+    const double *x, *y, *z, *r;
+    const int64_t* cell;
+    const int32_t* item;
+    const uint8_t* frozen;
+    double lx, ly, skin;
+};
+
+// Writes to out, in slot order, the grain of every slot s in the ranges
+// [begin[c], end[c]) of the cells target[c] (c < cells) that lies in cell
+// target[c], is within r_i + r_j + skin of the grain in slot si and is, for
+// the half list, a mobile j > i or any frozen j. Returns how many.
+#ifdef SALTATION_AVX512_KERNEL
+int64_t find_candidates_avx512(const CandidateArgs& a, int si, const int64_t* target,
+                               const int32_t* begin, const int32_t* end, int cells, int32_t* out);
+#else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
+inline int64_t find_candidates_avx512(const CandidateArgs&, int, const int64_t*, const int32_t*,
+                                      const int32_t*, int, int32_t*) {
+    std::abort();
+}
+#endif
+
+}  // namespace saltation
