@@ -1,7 +1,7 @@
 """Seconds per particle-step of the installed core on a fixed state, 1 and 2 threads.
 
     python benchmarks/core_rate.py LABEL [--state settled|saltating] [--threads N ...]
-                                   [--core PATH]
+                                   [--core PATH] [--list-builds]
 
 settled: the 20 x 8 d_m, delta0 = 15 d_m bed (2 644 grains), poured once and
 cached in beds/, contacts only. saltating: that bed under the wind at
@@ -12,7 +12,9 @@ velocities only, so any core version can run it. Times 5 repeats of 2 000
 steps after 1 000 warm-up steps and prints the best and the median repeat
 (this shared machine's run-to-run spread is up to 30 %; the best repeat is
 the least disturbed). Used to compare builds of different commits
-(docs/benchmarks/README.md).
+(docs/benchmarks/README.md). --list-builds also times neighbour-list builds
+alone: 200 steps each forced to rebuild (set_positions invalidates the
+list), less 200 plain steps, per build.
 
 --core PATH loads the core from a built extension module (for instance the
 _core*.so of `pip install --no-deps --target DIR` from a worktree of another
@@ -80,12 +82,27 @@ def cached_saltating_state() -> dict:
         return {k: f[k] for k in f.files}
 
 
+def list_build_seconds(s, count: int = 200) -> float:
+    """Seconds of one neighbour-list build of System s: steps that each
+    rebuild (set_positions invalidates the list) less plain steps."""
+    t = time.perf_counter()
+    for _ in range(count):
+        s.set_positions(s.positions)
+        s.advance(1)
+    forced = time.perf_counter() - t
+    t = time.perf_counter()
+    for _ in range(count):
+        s.advance(1)
+    return (forced - (time.perf_counter() - t)) / count
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("label", nargs="?", default="this build")
     ap.add_argument("--state", choices=("settled", "saltating"), default="settled")
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--core", help="path of a built _core extension module to time instead")
+    ap.add_argument("--list-builds", action="store_true", help="also time neighbour-list builds")
     a = ap.parse_args()
     if a.state == "settled":
         bed = bed_for(SCN)
@@ -107,6 +124,9 @@ def main():
         kernel = _core.pair_kernel() if hasattr(_core, "pair_kernel") else "per-entry"  # older builds
         print(f"{a.label} [{a.state}, {kernel}]: {threads} thread(s) best {min(rates):.3g}, median "
               f"{statistics.median(rates):.3g} s/particle-step, {s.memory_bytes / s.n:.0f} B/grain")
+        if a.list_builds:
+            print(f"{a.label} [{a.state}, {kernel}]: {threads} thread(s) one list build "
+                  f"{list_build_seconds(s) * 1e6:.0f} us", flush=True)
 
 
 if __name__ == "__main__":
