@@ -1,10 +1,9 @@
 // Per-grain passes 8 grains at a time with AVX-512 (grain_pass_avx512.cpp):
 // the first half kick and the drift, and the per-grain totals of a force
-// pass (System::sum_forces). Each grain's pair
-// sums (its rows of the pair kernel, pair_kernel.hpp) plus gravity and the
-// global viscous damping give its force and torque; the floor contact and
-// hop tracking stay scalar, called back into System for the few grains that
-// need them. The operations are the scalar passes', in the same order, and
+// pass (System::sum_forces: each grain's pair sums, its rows of the pair
+// kernel, plus gravity, viscous damping and the wind's drag give its force
+// and torque). The floor contact and hop tracking stay scalar, called back
+// into System for the few grains that need them. The operations are the scalar passes', in the same order, and
 // the file is compiled without fused multiply-adds, so the result is bit for
 // bit the scalar one.
 #pragma once

@@ -1,12 +1,12 @@
 #include "neighbors.hpp"
 
-#include "neighbor_search.hpp"
-#include "pair_kernel.hpp"  // vector_grain_pass
-
 #include <algorithm>
 #include <climits>
 #include <cmath>
 #include <stdexcept>
+
+#include "neighbor_search.hpp"
+#include "pair_kernel.hpp"  // vector_grain_pass
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -150,21 +150,17 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     auto find_candidates = [&](int si, Stencil& st, std::vector<int32_t>& out) {
         const int i = bucket_items_[si];
         if (sorted_cell_[si] != st.cell) set_stencil(sorted_cell_[si], st);
-        if (vector) {  // the same test 8 slots at a time (neighbor_search.hpp)
-            size_t slots = 0;
-            for (int c = 0; c < st.count; ++c) slots += st.end[c] - st.begin[c];
-            const size_t before = out.size();
-            out.resize(before + slots);
-            out.resize(before + find_candidates_avx512(ca, si, st.target, st.begin, st.end,
-                                                       st.count, out.data() + before));
-            return;
-        }
-        const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si] + skin;
         size_t slots = 0;
         for (int c = 0; c < st.count; ++c) slots += st.end[c] - st.begin[c];
         size_t kept = out.size();
-        out.resize(kept + slots);
+        out.resize(kept + slots);  // room for every slot; trimmed to the kept ones
         int32_t* dst = out.data();
+        if (vector) {  // the same test 8 slots at a time (neighbor_search.hpp)
+            out.resize(kept + find_candidates_avx512(ca, si, st.target, st.begin, st.end, st.count,
+                                                     dst + kept));
+            return;
+        }
+        const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si] + skin;
         for (int c = 0; c < st.count; ++c) {
             const int64_t target = st.target[c];
             for (int32_t s = st.begin[c]; s < st.end[c]; ++s) {

@@ -227,7 +227,6 @@ double System::drift_range(int lo, int hi, bool exact) {
     // exact: the largest squared displacement since the last list build
     // (skin criterion); otherwise the largest squared speed, or infinity if
     // the top wall reflected a grain.
-    const double* ref = neighbors.ref_pos.data();
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
     double m = have_ref || !exact ? 0.0 : INFINITY;
     for (int i = lo; i < hi; ++i) {
@@ -251,14 +250,8 @@ double System::drift_range(int lo, int hi, bool exact) {
             vz[i] = -vz[i];
             if (!exact) m = INFINITY;
         }
-        if (!exact) {
-            m = std::max(m, vel[i] * vel[i] + vel[n + i] * vel[n + i] + vz[i] * vz[i]);
-        } else if (have_ref) {
-            const double dx = min_image(x[i] - ref[i], lx);
-            const double dy = min_image(y[i] - ref[n + i], ly);
-            const double dz = z[i] - ref[2 * (size_t)n + i];
-            m = std::max(m, dx * dx + dy * dy + dz * dz);
-        }
+        if (!exact) m = std::max(m, vel[i] * vel[i] + vel[n + i] * vel[n + i] + vz[i] * vz[i]);
+        else if (have_ref) m = std::max(m, displacement2(i));
     }
     return m;
 }
@@ -271,8 +264,8 @@ double System::kick_and_drift() {
     // be measured. Past 0.9 of it (room for rounding) they are, every step,
     // until the next build; the list is rebuilt on exactly the same steps.
     const double limit = 0.45 * neighbors.skin;
-    const bool exact = !(neighbors.moved_bound < limit) || neighbors.ref_pos.size() != 3 * (size_t)n;
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
+    const bool exact = !(neighbors.moved_bound < limit) || !have_ref;
     const double* ref = neighbors.ref_pos.data();
     const KickDriftArgs kd{pos.data(), pos.data() + n, pos.data() + 2 * (size_t)n,
                            vel.data(), vel.data() + n, vel.data() + 2 * (size_t)n,
@@ -301,19 +294,22 @@ double System::kick_and_drift() {
     return neighbors.moved_bound < limit ? 0.0 : largest_displacement2();
 }
 
-double System::largest_displacement2() const {
-    const double* ref = neighbors.ref_pos.data();
-    if (neighbors.ref_pos.size() != 3 * (size_t)n) return INFINITY;
+double System::displacement2(int i) const {
     const double* x = pos.data();
+    const double* ref = neighbors.ref_pos.data();
+    const size_t n2 = 2 * (size_t)n;
+    const double dx = min_image(x[i] - ref[i], params.lx);
+    const double dy = min_image(x[n + i] - ref[n + i], params.ly);
+    const double dz = x[n2 + i] - ref[n2 + i];
+    return dx * dx + dy * dy + dz * dz;
+}
+
+double System::largest_displacement2() const {
+    if (neighbors.ref_pos.size() != 3 * (size_t)n) return INFINITY;
     double m = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : m)
-    for (int i = 0; i < n; ++i) {
-        if (frozen[i]) continue;
-        const double dx = min_image(x[i] - ref[i], params.lx);
-        const double dy = min_image(x[n + i] - ref[n + i], params.ly);
-        const double dz = x[2 * (size_t)n + i] - ref[2 * (size_t)n + i];
-        m = std::max(m, dx * dx + dy * dy + dz * dz);
-    }
+    for (int i = 0; i < n; ++i)
+        if (!frozen[i]) m = std::max(m, displacement2(i));
     return m;
 }
 

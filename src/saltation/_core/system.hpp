@@ -109,6 +109,7 @@ private:
     void kick_range(double half_dt, int lo, int hi);
     double drift_range(int lo, int hi, bool exact);
     double largest_displacement2() const;  // m^2, since the last list build
+    double displacement2(int i) const;     // m^2, grain i since the last list build
     void ensure_neighbors();
     void rebuild_if_moved(double max_disp2);
     double choose_skin() const;
