@@ -163,9 +163,10 @@ class Run(_Model):
     skin_dm: float = Field(0.4, gt=0, description=(
         "largest Verlet skin (d_m); 0.4 is the fastest on a saltating bed "
         "(docs/benchmarks/README.md)"))
-    skin_min_dm: float = Field(0.02, gt=0, description=(
+    skin_min_dm: float = Field(0.005, gt=0, description=(
         "smallest Verlet skin (d_m): each list build picks 100 v_max dt within "
-        "[skin_min_dm, skin_dm]; equal values fix the skin"))
+        "[skin_min_dm, skin_dm]; equal values fix the skin; 0.005 is the fastest "
+        "on a bed at rest (docs/benchmarks/README.md)"))
     threads: Optional[int] = Field(None, ge=1)
     sample_period: int = Field(10, ge=1, description="steps between scalar samples")
     profile_period: int = Field(100, ge=1, description="steps between profile samples")
