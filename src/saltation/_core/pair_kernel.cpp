@@ -1,5 +1,6 @@
 #include "pair_kernel.hpp"
 
+#include <cstring>
 #include <stdexcept>
 
 #include "pair_kernel_loop.hpp"
@@ -107,7 +108,7 @@ bool vector_grains_allowed = true;
 
 void set_vector_grain_pass(bool on) { vector_grains_allowed = on; }
 
-bool vector_grain_pass() { return vector_grains_allowed && std::string(chosen->name) == "avx512"; }
+bool vector_grain_pass() { return vector_grains_allowed && std::strcmp(chosen->name, "avx512") == 0; }
 
 void set_pair_kernel_variant(const std::string& name) {
     const Variant* v = name.empty() ? nullptr : find_variant(name);

@@ -335,9 +335,11 @@ void System::prepare_drag(int lo, int hi, bool cells) {
     // for the drag histogram of the feedback.
     const double* z = pos.data() + 2 * (size_t)n;
     const double* vx = vel.data();
-    for (int i = lo; i < hi; ++i) drag_rx_[i] = vx[i] - wind.velocity(z[i]);
-    if (cells)
-        for (int i = lo; i < hi; ++i) drag_cell_[i] = wind.cell_of(z[i]);
+    for (int i = lo; i < hi; ++i) {
+        const int c = wind.cell_of(z[i]);
+        drag_rx_[i] = vx[i] - wind.velocity_in(z[i], c);
+        if (cells) drag_cell_[i] = c;
+    }
     drag_factors({drag_a_.data(), drag_k_.data(), drag_rx_.data(), vx + n, vx + 2 * (size_t)n,
                   drag_fac_.data()},
                  lo, hi);
@@ -507,6 +509,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
     // result is the same either way.
     const bool two_pass = last_overlaps_ >= 0 && 5 * last_overlaps_ < 3 * e;  // fewer than 60 %
     if (two_pass) overlap_list_.resize(e);
+    const double kick_h = finish_step ? 0.5 * params.dt : 0.0;  // the second half kick
     // The AVX-512 variant sums the grains 8 at a time (grain_pass.hpp).
     const bool vector_grains = vector_grain_pass();
     constexpr int kParts = NeighborList::kPartitions;
@@ -525,7 +528,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
                                frozen.data(), airborne.data(), contacts.data(), floor_history.data(),
                                kParts, part_rows, part_lo, part_hi, params.gravity,
                                params.viscous_damping, params.floor, update_history,
-                               finish_step ? 0.5 * params.dt : 0.0,
+                               kick_h,
                                wind_on ? drag_rx_.data() : nullptr, drag_fac_.data(),
                                drag_cell_.data(), this, &System::floor_contact_of,
                                &System::track_hop_of};
@@ -556,7 +559,6 @@ void System::compute_forces(bool update_history, bool finish_step) {
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
             std::fill(hist, hist + hist_cells, 0.0);
         }
-        const double kick_h = finish_step ? 0.5 * params.dt : 0.0;
         if (vector_grains) {
             if (wind_on) prepare_drag(lo, hi, hist != nullptr);
             sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum);

@@ -86,10 +86,11 @@ public:
     int cells() const { return (int)u_tau_cell.size(); }
 
     // Eq. 2, or the integrated profile of Eqs 3-4 when feedback has run.
-    inline double velocity(double z) const {
+    inline double velocity(double z) const { return velocity_in(z, cell_of(z)); }
+    // The same at height z in its cell k = cell_of(z), for a caller that has k.
+    inline double velocity_in(double z, int k) const {
+        if (k < 0) return 0.0;
         const double zr = z - h0;
-        if (!(zr > 0.0)) return 0.0;
-        const int k = cell_of(z);
         const double zk = k * p.dz;
         return u_node[k] + u_tau_cell[k] / p.kappa * std::log((zr + p.z0) / (zk + p.z0));
     }
