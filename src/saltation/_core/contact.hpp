@@ -26,7 +26,8 @@ namespace saltation {
 // template over a "lanes" type L: L::T is one double per lane (double itself
 // for the scalar floor contact, a SIMD vector in pair_kernel_avx512.cpp),
 // L::M a condition per lane, and L supplies the few operations that are not
-// plain arithmetic (splat, select, abs, rsqrt, and any: true in some lane).
+// plain arithmetic (splat, select, abs, rsqrt, any: true in some lane, and
+// the comparisons lt, gt, ge of a and b, ordered: false where either is NaN).
 
 // 1/sqrt(x) for a positive normal double, to within 2 ulp: the bit-level
 // seed refined by four Newton steps (largest relative error measured over
@@ -52,6 +53,9 @@ struct ScalarLanes {
     static SALTATION_INLINE T abs(T a) { return std::fabs(a); }
     static SALTATION_INLINE T rsqrt(T a) { return saltation::rsqrt(a); }
     static SALTATION_INLINE bool any(M c) { return c; }
+    static SALTATION_INLINE M lt(T a, T b) { return a < b; }
+    static SALTATION_INLINE M gt(T a, T b) { return a > b; }
+    static SALTATION_INLINE M ge(T a, T b) { return a >= b; }
 };
 
 template <class T>
@@ -116,14 +120,14 @@ SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
     const T xin = dot(xi0, n);
     const Vec3T<T> p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
     const T xi2 = dot(xi0, xi0), pp = dot(p, p);
-    const T s = L::select(pp > 0.0, xi2 * L::rsqrt(xi2 * pp), zero);
+    const T s = L::select(L::gt(pp, zero), xi2 * L::rsqrt(xi2 * pp), zero);
     const Vec3T<T> xi{p.x * s + vt.x * dt, p.y * s + vt.y * dt, p.z * s + vt.z * dt};
 
     // SI Eq. 4 (LAMMPS form): F_t = -k_t xi - c_t v_t, capped at mu |F_n|.
     Vec3T<T> ft{-kt * xi.x - c.ct * vt.x, -kt * xi.y - c.ct * vt.y, -kt * xi.z - c.ct * vt.z};
     const T ft2 = dot(ft, ft);
     const T ft_max = mu * L::abs(fn_mag);
-    const typename L::M sliding = ft2 > ft_max * ft_max;
+    const typename L::M sliding = L::gt(ft2, ft_max * ft_max);
     Vec3T<T> xi_new = xi;
     if (L::any(sliding)) {  // most contacts of a bed stick: skip this when none slides
         const T cap = L::select(sliding, ft_max * L::rsqrt(ft2), one);

@@ -27,7 +27,8 @@ struct Box {
 template <class L>
 SALTATION_INLINE typename L::T min_image_lanes(typename L::T d, double length) {
     const double half = 0.5 * length;
-    return L::select(d > half, d - length, L::select(d < -half, d + length, d));
+    return L::select(L::gt(d, L::splat(half)), d - length,
+                     L::select(L::lt(d, L::splat(-half)), d + length, d));
 }
 SALTATION_INLINE double min_image(double d, double length) {
     return min_image_lanes<ScalarLanes>(d, length);

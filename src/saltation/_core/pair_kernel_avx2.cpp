@@ -25,6 +25,9 @@ struct Avx2Lanes {
     static SALTATION_INLINE T select(M c, T a, T b) { return c ? a : b; }
     static SALTATION_INLINE T abs(T a) { return (T)_mm256_andnot_pd(_mm256_set1_pd(-0.0), (__m256d)a); }
     static SALTATION_INLINE bool any(M c) { return _mm256_movemask_pd((__m256d)c) != 0; }
+    static SALTATION_INLINE M lt(T a, T b) { return a < b; }
+    static SALTATION_INLINE M gt(T a, T b) { return a > b; }
+    static SALTATION_INLINE M ge(T a, T b) { return a >= b; }
     // The bit-level seed and four Newton steps of the scalar rsqrt (contact.hpp), per lane.
     static SALTATION_INLINE T rsqrt(T a) {
         T y = (T)(0x5FE6EB50C7B537A9ULL - ((v4u)a >> 1));

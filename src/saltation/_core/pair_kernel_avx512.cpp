@@ -11,19 +11,21 @@ namespace saltation {
 
 namespace {
 typedef double v8d __attribute__((vector_size(64)));
-typedef long long v8l __attribute__((vector_size(64)));
 
 inline __mmask8 lanes_below(int count) { return (__mmask8)((1u << count) - 1u); }
 
 struct Avx512Lanes {
     static constexpr int W = 8;
     using T = v8d;
-    using M = v8l;  // a vector comparison: all bits set where true
+    using M = __mmask8;  // one bit per lane
     using I = __m256i;
     static SALTATION_INLINE T splat(double s) { return T{} + s; }
-    static SALTATION_INLINE T select(M c, T a, T b) { return c ? a : b; }
+    static SALTATION_INLINE T select(M c, T a, T b) { return (T)_mm512_mask_blend_pd(c, (__m512d)b, (__m512d)a); }
     static SALTATION_INLINE T abs(T a) { return (T)_mm512_abs_pd((__m512d)a); }
-    static SALTATION_INLINE bool any(M c) { return _mm512_movepi64_mask((__m512i)c) != 0; }
+    static SALTATION_INLINE bool any(M c) { return c != 0; }
+    static SALTATION_INLINE M lt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_LT_OQ); }
+    static SALTATION_INLINE M gt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GT_OQ); }
+    static SALTATION_INLINE M ge(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GE_OQ); }
     // 1/sqrt: the 14-bit hardware estimate and two Newton steps (relative
     // error 2^-14 -> 5.6e-9 -> 4.7e-17, then rounding: within a few ulp).
     static SALTATION_INLINE T rsqrt(T a) {
@@ -73,26 +75,26 @@ struct Avx512Lanes {
         _mm512_mask_i32scatter_pd(base, lanes_below(count), k, (__m512d)v, 8);
     }
     static SALTATION_INLINE void store_where(double* p, M where, int count, T v) {
-        _mm512_mask_storeu_pd(p, lanes_below(count) & _mm512_movepi64_mask((__m512i)where), (__m512d)v);
+        _mm512_mask_storeu_pd(p, lanes_below(count) & where, (__m512d)v);
     }
     static SALTATION_INLINE int count_true(M c, int count) {
-        return __builtin_popcount(lanes_below(count) & _mm512_movepi64_mask((__m512i)c));
+        return __builtin_popcount(lanes_below(count) & c);
     }
     static SALTATION_INLINE int compress(int32_t* out, int64_t k, M keep, int count) {
-        const __mmask8 m = lanes_below(count) & _mm512_movepi64_mask((__m512i)keep);
+        const __mmask8 m = lanes_below(count) & keep;
         const __m256i ks = _mm256_add_epi32(_mm256_set1_epi32((int)k), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
         _mm256_mask_compressstoreu_epi32(out, m, ks);
         return __builtin_popcount(m);
     }
     static SALTATION_INLINE M load_flags(const uint8_t* p, int count) {
         const __m512i f = _mm512_cvtepu8_epi64(_mm_maskz_loadu_epi8(lanes_below(count), p));
-        return (M)_mm512_movm_epi64(_mm512_test_epi64_mask(f, f));
+        return _mm512_test_epi64_mask(f, f);
     }
     static SALTATION_INLINE M gather_flags(const uint8_t* base, I k) {  // reads 3 bytes past base[k]
         const __m256i bytes = _mm256_and_si256(_mm256_i32gather_epi32((const int*)base, k, 1),
                                                _mm256_set1_epi32(0xFF));
         const __m512i f = _mm512_cvtepi32_epi64(bytes);
-        return (M)_mm512_movm_epi64(_mm512_test_epi64_mask(f, f));
+        return _mm512_test_epi64_mask(f, f);
     }
     // Transpose the 8 slot vectors into 8 rows (one per lane), then add each
     // lane's row to its owner's and the mirrored row to its partner's.

@@ -47,7 +47,7 @@ SALTATION_INLINE Separation<L> separation(const PairKernelArgs& a, const Gi& gi,
     s.ri = gi(a.radius);
     s.rj = L::gather(a.radius, j);
     s.rsum = s.ri + s.rj;
-    s.touch = s.r2 < s.rsum * s.rsum;
+    s.touch = L::lt(s.r2, s.rsum * s.rsum);
     return s;
 }
 
@@ -134,7 +134,7 @@ SALTATION_INLINE int64_t pair_overlaps_of(const PairKernelArgs& args, int64_t k0
         const typename L::O own = L::owners(L::load_index(a.owner + k, count), a.owner[k], a.owner[k + count - 1]);
         const auto gi = [&](const double* base) { return L::gather_owners(base, own); };
         const Separation<L> s = separation<L>(a, gi, L::load_index(a.index + k, count));
-        const typename L::M apart = s.r2 >= s.rsum * s.rsum;
+        const typename L::M apart = L::ge(s.r2, s.rsum * s.rsum);
         for (int c = 0; c < 3; ++c) L::store_where(a.history_out + c * e + k, apart, count, zero);
         kept += L::compress(out + kept, k, s.touch, count);
     }
