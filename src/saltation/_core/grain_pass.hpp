@@ -1,11 +1,11 @@
 // Per-grain passes 8 grains at a time with AVX-512 (grain_pass_avx512.cpp):
 // the first half kick and the drift, and the per-grain totals of a force
 // pass (System::sum_forces: each grain's pair sums, its rows of the pair
-// kernel, plus gravity, viscous damping and the wind's drag give its force
-// and torque). The floor contact and hop tracking stay scalar, called back
-// into System for the few grains that need them. The operations are the scalar passes', in the same order, and
-// the file is compiled without fused multiply-adds, so the result is bit for
-// bit the scalar one.
+// kernel, plus gravity, viscous damping, the floor and the wind's drag give
+// its force and torque). Hop tracking stays scalar, called back into System
+// for the few grains that need it. The operations are the scalar passes', in
+// the same order, and the file is compiled without fused multiply-adds, so
+// the result is bit for bit the scalar one.
 #pragma once
 #include <cstdint>
 #include <cstdlib>
@@ -34,9 +34,15 @@ struct GrainPassArgs {
     // drag_rx null without wind.
     const double *drag_rx, *drag_fac;
     const int32_t* drag_cell;
-    // Back into System: the floor contact of grain i at overlap (m), and its hop tracking.
+    // The floor contact (System::floor_contact): the contact law's constants,
+    // the history increment's time step (s; 0: not advanced), and the
+    // damping of a grain of mass m: c_n = c_t = damping_factor sqrt(m) in
+    // restitution mode, else c_n = gamma_n m, c_t = gamma_t m.
+    double kn, kt, mu, floor_dt;
+    bool restitution;
+    double damping_factor, gamma_n, gamma_t;
+    // Back into System: hop tracking of grain i.
     void* system;
-    ContactForce (*floor_contact)(void* system, int i, double overlap, bool update_history);
     void (*track_hop)(void* system, int i);
 };
 

@@ -11,6 +11,67 @@
 
 namespace saltation {
 
+namespace {
+typedef double v8d __attribute__((vector_size(64)));
+typedef unsigned long long v8u __attribute__((vector_size(64)));
+
+// The contact law's lanes (contact.hpp) for the floor contacts of 8 grains:
+// the operations of ScalarLanes, its rsqrt included (the bit-level seed and
+// four Newton steps), so that each lane is bit for bit System::floor_contact.
+struct FloorLanes {
+    using T = v8d;
+    using M = __mmask8;
+    static SALTATION_INLINE T splat(double s) { return T{} + s; }
+    static SALTATION_INLINE T select(M c, T a, T b) { return (T)_mm512_mask_blend_pd(c, (__m512d)b, (__m512d)a); }
+    static SALTATION_INLINE T abs(T a) { return (T)_mm512_abs_pd((__m512d)a); }
+    static SALTATION_INLINE T rsqrt(T a) {
+        T y = (T)(0x5FE6EB50C7B537A9ULL - ((v8u)a >> 1));
+        const T h = 0.5 * a;
+        for (int step = 0; step < 4; ++step) y *= 1.5 - h * y * y;
+        return y;
+    }
+    static SALTATION_INLINE bool any(M c) { return c != 0; }
+    static SALTATION_INLINE M lt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_LT_OQ); }
+    static SALTATION_INLINE M gt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GT_OQ); }
+    static SALTATION_INLINE M ge(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GE_OQ); }
+};
+
+// The floor contacts (normal +z) of grains i..i+7 where `touching`, as
+// System::floor_contact; the other lanes compute on zeros. With
+// update_history, stores the touching grains' new floor history.
+SALTATION_INLINE ContactForceT<v8d> floor_contacts(const GrainPassArgs& a, int i, __mmask8 touching,
+                                                   __m512d overlap, __m512d ri, __m512d mi,
+                                                   const __m512d (&v)[3], const __m512d (&w)[3]) {
+    const v8d zero{}, one = FloorLanes::splat(1.0);
+    // Lane l's history is floor_history[3 (i + l) + c].
+    const __m256i at = _mm256_add_epi32(_mm256_set1_epi32(3 * i), _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21));
+    v8d xi0[3];
+    for (int c = 0; c < 3; ++c)
+        xi0[c] = (v8d)_mm512_mask_i32gather_pd(_mm512_setzero_pd(), touching,
+                                              _mm256_add_epi32(at, _mm256_set1_epi32(c)), a.floor_history, 8);
+    const v8d r = (v8d)_mm512_maskz_mov_pd(touching, ri), m = (v8d)_mm512_maskz_mov_pd(touching, mi);
+    DampingT<v8d> damp;
+    if (a.restitution) {
+        damp.cn = damp.ct = a.damping_factor * (v8d)_mm512_sqrt_pd((__m512d)m);
+    } else {
+        damp.cn = a.gamma_n * m;
+        damp.ct = a.gamma_t * m;
+    }
+    const auto lane = [&](__m512d x) { return (v8d)_mm512_maskz_mov_pd(touching, x); };
+    const ContactForceT<v8d> cf = contact_force_lanes<FloorLanes>(
+        {zero, zero, one}, lane(overlap), {lane(v[0]), lane(v[1]), lane(v[2])},
+        {r * lane(w[0]), r * lane(w[1]), r * lane(w[2])}, a.kn, a.kt, a.mu, damp,
+        a.floor_dt, {xi0[0], xi0[1], xi0[2]});
+    if (a.update_history) {
+        const v8d xi[3] = {cf.xi.x, cf.xi.y, cf.xi.z};
+        for (int c = 0; c < 3; ++c)
+            _mm512_mask_i32scatter_pd(a.floor_history, touching, _mm256_add_epi32(at, _mm256_set1_epi32(c)),
+                                      (__m512d)xi[c], 8);
+    }
+    return cf;
+}
+}  // namespace
+
 void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, double& drag_sum,
                        double& ground_sum) {
     const GrainPassArgs a = args;  // a local copy: the stores cannot alias its fields
@@ -77,25 +138,23 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
                 }
             }
         }
-        alignas(64) double floor_fx[8];
-        _mm512_store_pd(floor_fx, zero);
+        __m512d floor_fx = zero;
         __mmask8 touching = 0;  // on the floor
         if (a.floor) {
             const __m512d overlap = _mm512_sub_pd(ri, _mm512_maskz_loadu_pd(in, a.z + i));
             touching = mobile & _mm512_cmp_pd_mask(overlap, zero, _CMP_GT_OQ);
-            alignas(64) double ov[8], rr[8];
-            _mm512_store_pd(ov, overlap);
-            _mm512_store_pd(rr, ri);
-            for (unsigned m = touching; m; m &= m - 1) {
-                const int l = __builtin_ctz(m);
-                const ContactForce cf = a.floor_contact(a.system, i + l, ov[l], a.update_history);
-                f[0][l] += cf.force.x;
-                f[1][l] += cf.force.y;
-                f[2][l] += cf.force.z;
-                t[0][l] -= rr[l] * cf.n_x_ft.x;
-                t[1][l] -= rr[l] * cf.n_x_ft.y;
-                t[2][l] -= rr[l] * cf.n_x_ft.z;
-                floor_fx[l] = cf.force.x;
+            if (touching) {
+                const ContactForceT<v8d> cf =
+                    floor_contacts(a, i, touching, overlap, ri, mi, {vx, vy, vz}, {wx, wy, wz});
+                const v8d force[3] = {cf.force.x, cf.force.y, cf.force.z};
+                const v8d n_x_ft[3] = {cf.n_x_ft.x, cf.n_x_ft.y, cf.n_x_ft.z};
+                for (int c = 0; c < 3; ++c) {
+                    const __m512d fc = _mm512_load_pd(f[c]), tc = _mm512_load_pd(t[c]);
+                    _mm512_store_pd(f[c], _mm512_mask_add_pd(fc, touching, fc, (__m512d)force[c]));
+                    _mm512_store_pd(t[c], _mm512_mask_sub_pd(tc, touching, tc,
+                                                             _mm512_mul_pd(ri, (__m512d)n_x_ft[c])));
+                }
+                floor_fx = _mm512_maskz_mov_pd(touching, (__m512d)force[0]);
             }
             if (a.update_history) {  // no floor contact: no floor history
                 const unsigned clear = mobile & ~touching;
@@ -126,7 +185,7 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
         _mm512_mask_storeu_pd(a.tz + i, in, t2);
         _mm256_mask_storeu_epi32(a.contacts + i, in, nc);
         // The ground's x-force on these grains: the floor's, then the frozen partners'.
-        ground = _mm512_mask_add_pd(ground, touching, ground, _mm512_load_pd(floor_fx));
+        ground = _mm512_mask_add_pd(ground, touching, ground, floor_fx);
         ground = _mm512_mask_add_pd(ground, mobile, ground, sum[kRowGroundFx]);
         if (a.kick_h != 0.0) {
             // The second half kick, then hop tracking for a grain in flight or with no contact.

@@ -316,6 +316,8 @@ double System::largest_displacement2() const {
 // The floor contact of grain i, overlap > 0 (m), with m_eff = m_i (SI §S1.2);
 // update_history stores its new tangential history. Kept out of line: few
 // grains touch the floor, and the per-grain loop stays small without it.
+// The 8-wide pass has its own copy, bit for bit this one (floor_contacts in
+// grain_pass_avx512.cpp).
 __attribute__((noinline)) ContactForce System::floor_contact(int i, double overlap, bool update_history) {
     const size_t n3 = (size_t)n;
     const double ri = radius[i];
@@ -530,8 +532,8 @@ void System::compute_forces(bool update_history, bool finish_step) {
                                params.viscous_damping, params.floor, update_history,
                                kick_h,
                                wind_on ? drag_rx_.data() : nullptr, drag_fac_.data(),
-                               drag_cell_.data(), this, &System::floor_contact_of,
-                               &System::track_hop_of};
+                               drag_cell_.data(), cp.kn, cp.kt, cp.mu, dt, rest, damping_factor_,
+                               cp.gamma_n, cp.gamma_t, this, &System::track_hop_of};
     int64_t overlaps = 0;
 #pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps)
     {
@@ -588,10 +590,6 @@ void System::advance(int64_t n_steps) {
         if (steps % mp.sample_period == 0) sample_scalars();
         if (steps % mp.profile_period == 0) sample_profiles();
     }
-}
-
-ContactForce System::floor_contact_of(void* system, int i, double overlap, bool update_history) {
-    return static_cast<System*>(system)->floor_contact(i, overlap, update_history);
 }
 
 void System::track_hop_of(void* system, int i) { static_cast<System*>(system)->track_hop(i); }

@@ -103,8 +103,7 @@ private:
     void sum_forces(int lo, int hi, bool update_history, double kick_h, double* hist,
                     double& drag_sum, double& ground_sum);
     ContactForce floor_contact(int i, double overlap, bool update_history);
-    // floor_contact and track_hop as callbacks of the vectorised per-grain pass (grain_pass.hpp).
-    static ContactForce floor_contact_of(void* system, int i, double overlap, bool update_history);
+    // track_hop as a callback of the vectorised per-grain pass (grain_pass.hpp).
     static void track_hop_of(void* system, int i);
     void kick_range(double half_dt, int lo, int hi);
     double drift_range(int lo, int hi, bool exact);
