@@ -33,7 +33,7 @@ nb::object new_array(const T* src, std::initializer_list<size_t> shape) {
 }
 
 // SoA block (x, y, z of n each) -> (n, 3) array.
-nb::object rows_from_soa(const std::vector<double>& soa, int n) {
+nb::object rows_from_soa(const saltation::AlignedVector<double>& soa, int n) {
     std::vector<double> rows(3 * (size_t)n);
     for (int i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) rows[3 * (size_t)i + c] = soa[(size_t)c * n + i];
@@ -50,15 +50,15 @@ std::vector<T> vec(const In1<T>& a) {
     return {a.data(), a.data() + a.shape(0)};
 }
 
-void soa_from_rows(std::vector<double>& soa, int n, const In2& a, const char* name) {
+void soa_from_rows(saltation::AlignedVector<double>& soa, int n, const In2& a, const char* name) {
     if ((int)a.shape(0) != n)
         throw std::invalid_argument(std::string(name) + " must have shape (N, 3) with N grains");
     for (int i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) soa[(size_t)c * n + i] = a.data()[3 * (size_t)i + c];
 }
 
-template <typename T>
-void assign(std::vector<T>& dst, const In1<T>& a, size_t expected, const char* name) {
+template <typename T, typename A>
+void assign(std::vector<T, A>& dst, const In1<T>& a, size_t expected, const char* name) {
     if (a.shape(0) != expected)
         throw std::invalid_argument(std::string("state: ") + name + " has the wrong length");
     dst.assign(a.data(), a.data() + a.shape(0));

@@ -250,9 +250,9 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     std::vector<double>().swap(sorted_pos_);
     std::vector<int64_t>().swap(sorted_cell_);
     std::vector<uint8_t>().swap(sorted_frozen_);
-    std::vector<int64_t>().swap(old_start_);
-    std::vector<int32_t>().swap(old_index_);
-    std::vector<double>().swap(old_history_);
+    AlignedVector<int64_t>().swap(old_start_);
+    AlignedVector<int32_t>().swap(old_index_);
+    AlignedVector<double>().swap(old_history_);
     index_pairs(n, frozen);
     ++builds;
 }

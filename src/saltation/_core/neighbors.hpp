@@ -9,6 +9,7 @@
 // its frozen neighbours, so every pair is evaluated once. Frozen grains hold
 // no list, so frozen-frozen pairs never appear (SI §S1.2).
 #pragma once
+#include "aligned.hpp"
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -37,16 +38,16 @@ SALTATION_INLINE double min_image(double d, double length) {
 class NeighborList {
 public:
     // CSR list: neighbours of grain i are index[start[i] .. start[i+1]).
-    std::vector<int64_t> start;
-    std::vector<int32_t> index;
+    AlignedVector<int64_t> start;
+    AlignedVector<int32_t> index;
     // Tangential history per list entry, carried across rebuilds; three blocks
     // (x, y, z) of entries() values each, so the pair kernel reads it contiguously.
-    std::vector<double> history;
+    AlignedVector<double> history;
     // Per-entry pair coefficient filled by the owner after each build (System:
     // the normal damping c_n in restitution mode, m_eff in LAMMPS mode).
-    std::vector<double> pair_coef;
+    AlignedVector<double> pair_coef;
     // Positions at the last build (SoA, 3N), for the skin criterion.
-    std::vector<double> ref_pos;
+    AlignedVector<double> ref_pos;
     int64_t builds = 0;
     double skin = 0.0;  // skin of the last build (m); valid while no grain moved > skin/2
     // An upper bound on how far any grain moved since the last build (m):
@@ -65,8 +66,8 @@ public:
         int64_t k0 = 0, k1 = 0;
         int lo = 0, hi = 0;
     };
-    std::vector<int32_t> owner;
-    std::vector<uint8_t> to_frozen;
+    AlignedVector<int32_t> owner;
+    AlignedVector<uint8_t> to_frozen;
     Partition partitions[kPartitions];
 
     int64_t entries() const { return (int64_t)index.size(); }
@@ -92,9 +93,9 @@ private:
     std::vector<int64_t> sorted_cell_;                   // cell id in bucket order
     std::vector<uint8_t> sorted_frozen_;                 // frozen flag in bucket order
     std::vector<std::vector<int32_t>> thread_buffer_;    // candidates found by each thread
-    std::vector<int64_t> old_start_;
-    std::vector<int32_t> old_index_;
-    std::vector<double> old_history_;
+    AlignedVector<int64_t> old_start_;
+    AlignedVector<int32_t> old_index_;
+    AlignedVector<double> old_history_;
 };
 
 }  // namespace saltation

@@ -45,8 +45,8 @@ System::System(const SystemParams& p, const std::vector<double>& pos_rows,
     pos.resize(3 * (size_t)n);
     for (int i = 0; i < n; ++i)
         for (int a = 0; a < 3; ++a) pos[(size_t)a * n + i] = pos_rows[3 * (size_t)i + a];
-    radius = rad;
-    frozen = frz;
+    radius.assign(rad.begin(), rad.end());
+    frozen.assign(frz.begin(), frz.end());
     mass.resize(n);
     for (int i = 0; i < n; ++i) {
         require(radius[i] > 0.0 && std::isfinite(radius[i]), "radius must be > 0 and finite");
@@ -186,10 +186,14 @@ void System::fill_pair_coefficients() {
 
 namespace {
 // The grains [lo, hi) of thread tid of nth: the same split in every pass of a
-// step, so that each thread updates the grains whose forces it summed.
+// step, so that each thread updates the grains whose forces it summed. Each
+// share starts at a multiple of 8 grains, so that a thread's 8-wide loads
+// and stores stay within cache lines (aligned.hpp) and it shares none with
+// the next thread.
 inline void grain_range(int n, int tid, int nth, int& lo, int& hi) {
-    lo = (int)((int64_t)n * tid / nth);
-    hi = (int)((int64_t)n * (tid + 1) / nth);
+    const auto start = [&](int t) { return t >= nth ? n : (int)((int64_t)n * t / nth) & ~7; };
+    lo = start(tid);
+    hi = start(tid + 1);
 }
 }  // namespace
 
@@ -728,8 +732,8 @@ void System::add_grains(const std::vector<double>& pos_rows, const std::vector<d
     require(density > 0, "density must be > 0");
     const int n_old = n;
     const int n_new = n + m;
-    auto grow = [&](std::vector<double>& a, const double* rows) {
-        std::vector<double> b(3 * (size_t)n_new, 0.0);
+    auto grow = [&](AlignedVector<double>& a, const double* rows) {
+        AlignedVector<double> b(3 * (size_t)n_new, 0.0);
         for (int c = 0; c < 3; ++c) {
             std::copy(a.begin() + (size_t)c * n_old, a.begin() + (size_t)(c + 1) * n_old,
                       b.begin() + (size_t)c * n_new);
@@ -804,9 +808,9 @@ double System::potential_energy() const {
 size_t System::memory_bytes() const {
     size_t b = 0;
     for (const auto* v : {&pos, &vel, &omega, &force, &torque, &radius, &mass, &inv_mass,
-                          &inv_inertia, &floor_history, &liftoff, &drag_a_, &drag_k_, &drag_rx_,
-                          &drag_fac_})
+                          &inv_inertia, &floor_history, &drag_a_, &drag_k_, &drag_rx_, &drag_fac_})
         b += v->capacity() * sizeof(double);
+    b += liftoff.capacity() * sizeof(double);
     b += drag_cell_.capacity() * sizeof(int32_t);
     b += frozen.capacity() + airborne.capacity();
     b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);

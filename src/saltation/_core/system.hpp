@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "aligned.hpp"
 #include "contact.hpp"
 #include "neighbors.hpp"
 #include "pair_kernel.hpp"
@@ -64,18 +65,18 @@ public:
     int n = 0;
     SystemParams params;
     // SoA state: each of pos, vel, omega, force, torque holds x, y, z blocks of n.
-    std::vector<double> pos, vel, omega, force, torque;
-    std::vector<double> radius, mass, inv_mass, inv_inertia;
-    std::vector<uint8_t> frozen;
-    std::vector<int32_t> contacts;      // contacts of each grain at the last force evaluation
-    std::vector<double> floor_history;  // tangential history with the floor (3 per grain)
+    AlignedVector<double> pos, vel, omega, force, torque;
+    AlignedVector<double> radius, mass, inv_mass, inv_inertia;
+    AlignedVector<uint8_t> frozen;
+    AlignedVector<int32_t> contacts;      // contacts of each grain at the last force evaluation
+    AlignedVector<double> floor_history;  // tangential history with the floor (3 per grain)
     NeighborList neighbors;
     Wind wind;
     Accumulators acc;
     // Hop tracking (SI §S4): free-flight flag, lift-off state, periodic image count in x.
-    std::vector<uint8_t> airborne;
+    AlignedVector<uint8_t> airborne;
     std::vector<double> liftoff;  // 6 per grain: time, v_x, v_z, unwrapped x, last free v_x, v_z
-    std::vector<int32_t> image_x;
+    AlignedVector<int32_t> image_x;
     // Last force evaluation: total drag x and ground x-force on mobile grains (N).
     double last_drag_x = 0.0, last_ground_x = 0.0;
 
@@ -116,10 +117,10 @@ private:
     void sample_profiles();
     void track_hop(int i);
     void resize_per_grain();
-    std::vector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
+    AlignedVector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
     // Per grain, wind on only: v_x - u(z) and the drag factor of the last force pass.
-    std::vector<double> drag_rx_, drag_fac_;
-    std::vector<int32_t> drag_cell_;  // wind cell of each grain (-1 below h0), feedback steps
+    AlignedVector<double> drag_rx_, drag_fac_;
+    AlignedVector<int32_t> drag_cell_;  // wind cell of each grain (-1 below h0), feedback steps
     void prepare_drag(int lo, int hi, bool cells);
     // Pair kernel sums (pair_kernel.hpp): kRowWidth doubles for each grain
     // [lo, hi) of each of the list's partitions, 64-byte aligned, partition p
@@ -130,7 +131,7 @@ private:
     double* partition_rows(int p);  // the row of grain lo of partition p
     // Overlapping entries of the current pass (two-pass kernel), and how many
     // pairs overlapped in the last pass (-1 before the first).
-    std::vector<int32_t> overlap_list_;
+    AlignedVector<int32_t> overlap_list_;
     int64_t last_overlaps_ = -1;
     double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
 };
