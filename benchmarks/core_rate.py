@@ -1,10 +1,13 @@
 """Seconds per particle-step of the installed core on a fixed state, 1 and 2 threads.
 
     python benchmarks/core_rate.py LABEL [--state settled|saltating] [--threads N ...]
-                                   [--core PATH] [--list-builds]
+                                   [--bed 2644|3000|30000] [--core PATH] [--list-builds]
 
 settled: the 20 x 8 d_m, delta0 = 15 d_m bed (2 644 grains), poured once and
-cached in beds/, contacts only. saltating: that bed under the wind at
+cached in beds/, contacts only; --bed 3000 or 30000 takes bench_dem's W1 bed
+of that size instead (30 000: ten copies of the 3 000-grain bed along x,
+relaxed 2 000 steps, cached in beds/bench_30000.npz), LAMMPS-convention
+damping as in bench_dem's W1 rows; settled only. saltating: that bed under the wind at
 u* = 0.4 m/s (feedback on) 0.3 s after 10 grains were injected, made once
 with the installed core and cached in beds/saltating.npz; timed with the
 wind on. Either state is rebuilt into a fresh System from positions and
@@ -63,6 +66,7 @@ from states import saltating_state, system_from_state  # noqa: E402
 
 SCN = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=100), bed=Bed(delta0_dm=15))
 SALTATING = Path("beds/saltating.npz")
+BENCH_BIG = Path("beds/bench_30000.npz")
 
 
 def wind_params():
@@ -80,6 +84,29 @@ def cached_saltating_state() -> dict:
         np.savez(SALTATING, **st)
     with np.load(SALTATING) as f:
         return {k: f[k] for k in f.files}
+
+
+def bench_bed(grains: int):
+    """bench_dem's settled W1 bed of 3 000 or 30 000 grains: (params, state, density)."""
+    import bench_dem as bd
+
+    scn = bd.SMALL if grains == 3000 else bd.BIG
+    rho = scn.grains.density
+    small = bd.prepare_bed(bd.SMALL)
+    n = len(small.radii)
+    st = {"pos": small.state["pos"].reshape(3, n).T, "radii": small.radii}
+    if grains == 30000:
+        if not BENCH_BIG.exists():
+            _core.set_num_threads(2)
+            lx = bd.SMALL.lengths()[0]
+            big = bd.make_system(system_params(bd.BIG), bd.tile(st["pos"], lx, True),
+                                 np.tile(st["radii"], bd.TILES), rho)
+            big.advance(2000)  # relax the seams, as bench_dem does
+            np.savez(BENCH_BIG, pos=big.positions, radii=big.radii, vel=big.velocities,
+                     omega=big.angular_velocities)
+        with np.load(BENCH_BIG) as f:
+            st = {k: f[k] for k in f.files}
+    return system_params(bd.with_lammps_damping(scn)), st, rho
 
 
 def list_build_seconds(s, count: int = 200) -> float:
@@ -103,8 +130,15 @@ def main():
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--core", help="path of a built _core extension module to time instead")
     ap.add_argument("--list-builds", action="store_true", help="also time neighbour-list builds")
+    ap.add_argument("--bed", type=int, choices=(2644, 3000, 30000), default=2644,
+                    help="2644: this script's bed; 3000, 30000: bench_dem's W1 beds (settled only)")
     a = ap.parse_args()
-    if a.state == "settled":
+    rho = SCN.grains.density
+    if a.bed != 2644:
+        if a.state != "settled":
+            ap.error("--bed 3000 and 30000 are settled beds: use --state settled")
+        params, st, rho = bench_bed(a.bed)
+    elif a.state == "settled":
         bed = bed_for(SCN)
         n = len(bed.radii)
         st = {"pos": bed.state["pos"].reshape(3, n).T, "radii": bed.radii}
@@ -114,7 +148,7 @@ def main():
         params = wind_params()
     for threads in a.threads:
         _core.set_num_threads(threads)
-        s = system_from_state(params, st, SCN.grains.density)
+        s = system_from_state(params, st, rho)
         s.advance(1000)
         rates = []
         for _ in range(5):
@@ -122,7 +156,8 @@ def main():
             s.advance(2000)
             rates.append((time.perf_counter() - t) / 2000 / s.n)
         kernel = _core.pair_kernel() if hasattr(_core, "pair_kernel") else "per-entry"  # older builds
-        print(f"{a.label} [{a.state}, {kernel}]: {threads} thread(s) best {min(rates):.3g}, median "
+        bed = f"{a.state}" if a.bed == 2644 else f"{a.state} {a.bed}"
+        print(f"{a.label} [{bed}, {kernel}]: {threads} thread(s) best {min(rates):.3g}, median "
               f"{statistics.median(rates):.3g} s/particle-step, {s.memory_bytes / s.n:.0f} B/grain")
         if a.list_builds:
             print(f"{a.label} [{a.state}, {kernel}]: {threads} thread(s) one list build "

@@ -29,6 +29,9 @@ struct GrainPassArgs {
     double gravity, viscous_damping;  // m/s^2, 1/s
     bool floor, update_history;
     double kick_h;  // s; 0: no second half kick and no hop tracking
+    // Then also the next step's first half kick (with kick_h), which its
+    // kick and drift then skip (KickDriftArgs::kick false).
+    bool kick_next;
     // The wind (System::prepare_drag): v_x - u(z) (m/s) and the drag factor
     // (kg/s) per grain, and the wind cell of each grain (-1 below h0);
     // drag_rx null without wind.
@@ -59,6 +62,7 @@ struct KickDriftArgs {
     double half_dt, dt, lx, ly, lz;
     bool top_wall;
     bool exact;  // return the largest squared displacement from ref, else the largest squared speed
+    bool kick;   // false: the last force pass did this kick (GrainPassArgs::kick_next)
 };
 
 // Grains [lo, hi): returns what System::drift_range returns.

@@ -191,16 +191,26 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
             // The second half kick, then hop tracking for a grain in flight or with no contact.
             const __m512d hm = _mm512_mul_pd(kick_h, _mm512_maskz_loadu_pd(in, a.inv_mass + i));
             const __m512d hw = _mm512_mul_pd(kick_h, _mm512_maskz_loadu_pd(in, a.inv_inertia + i));
-            _mm512_mask_storeu_pd(a.vx + i, mobile, _mm512_add_pd(vx, _mm512_mul_pd(hm, f0)));
-            _mm512_mask_storeu_pd(a.vy + i, mobile, _mm512_add_pd(vy, _mm512_mul_pd(hm, f1)));
-            _mm512_mask_storeu_pd(a.vz + i, mobile, _mm512_add_pd(vz, _mm512_mul_pd(hm, f2)));
-            _mm512_mask_storeu_pd(a.wx + i, mobile, _mm512_add_pd(wx, _mm512_mul_pd(hw, t0)));
-            _mm512_mask_storeu_pd(a.wy + i, mobile, _mm512_add_pd(wy, _mm512_mul_pd(hw, t1)));
-            _mm512_mask_storeu_pd(a.wz + i, mobile, _mm512_add_pd(wz, _mm512_mul_pd(hw, t2)));
+            double* vel[3] = {a.vx, a.vy, a.vz};
+            double* omega[3] = {a.wx, a.wy, a.wz};
+            const __m512d force[3] = {f0, f1, f2}, torque[3] = {t0, t1, t2};
+            __m512d v[3] = {vx, vy, vz}, w[3] = {wx, wy, wz};
+            for (int c = 0; c < 3; ++c) {
+                v[c] = _mm512_add_pd(v[c], _mm512_mul_pd(hm, force[c]));
+                w[c] = _mm512_add_pd(w[c], _mm512_mul_pd(hw, torque[c]));
+                _mm512_mask_storeu_pd(vel[c] + i, mobile, v[c]);
+                _mm512_mask_storeu_pd(omega[c] + i, mobile, w[c]);
+            }
             const __m128i air8 = _mm_maskz_loadu_epi8(in, a.airborne + i);
             const __mmask8 hop = mobile & (_mm_cmpneq_epi8_mask(air8, _mm_setzero_si128()) |
                                            _mm256_cmpeq_epi32_mask(nc, _mm256_setzero_si256()));
             for (unsigned m = hop; m; m &= m - 1) a.track_hop(a.system, i + __builtin_ctz(m));
+            if (a.kick_next)  // the next step's first half kick, as kick_drift_avx512 would do it
+                for (int c = 0; c < 3; ++c) {
+                    _mm512_mask_storeu_pd(vel[c] + i, mobile, _mm512_add_pd(v[c], _mm512_mul_pd(hm, force[c])));
+                    _mm512_mask_storeu_pd(omega[c] + i, mobile,
+                                          _mm512_add_pd(w[c], _mm512_mul_pd(hw, torque[c])));
+                }
         }
     }
     alignas(64) double lanes[8];
@@ -221,7 +231,8 @@ double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
         const __mmask8 in = (__mmask8)((1u << count) - 1u);
-        // The kick, every grain (a frozen one has 1/m = 1/I = 0 and stays at rest).
+        // The kick, every grain (a frozen one has 1/m = 1/I = 0 and stays at
+        // rest), unless the force pass did it.
         const __m512d hm = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_mass + i));
         const __m512d hw = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_inertia + i));
         __m512d v[3];
@@ -230,8 +241,9 @@ double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
         const double* force[3] = {a.fx, a.fy, a.fz};
         const double* torque[3] = {a.tx, a.ty, a.tz};
         for (int c = 0; c < 3; ++c) {
-            v[c] = _mm512_add_pd(_mm512_maskz_loadu_pd(in, vel[c] + i),
-                                 _mm512_mul_pd(hm, _mm512_maskz_loadu_pd(in, force[c] + i)));
+            v[c] = _mm512_maskz_loadu_pd(in, vel[c] + i);
+            if (!a.kick) continue;
+            v[c] = _mm512_add_pd(v[c], _mm512_mul_pd(hm, _mm512_maskz_loadu_pd(in, force[c] + i)));
             _mm512_mask_storeu_pd(omega[c] + i, in,
                                   _mm512_add_pd(_mm512_maskz_loadu_pd(in, omega[c] + i),
                                                 _mm512_mul_pd(hw, _mm512_maskz_loadu_pd(in, torque[c] + i))));

@@ -62,7 +62,7 @@ System::System(const SystemParams& p, const std::vector<double>& pos_rows,
     wind.configure(params.wind, params.lx, params.ly, params.lz);
     acc.resize(std::max(1, (int)std::ceil(params.lz / params.measure.profile_dz)));
     ensure_neighbors();
-    compute_forces(false, false);  // set-up forces; the history only advances with time steps
+    compute_forces(false, false, false);  // set-up forces; the history only advances with time steps
 }
 
 void System::validate() const {
@@ -260,7 +260,7 @@ double System::drift_range(int lo, int hi, bool exact) {
     return m;
 }
 
-double System::kick_and_drift() {
+double System::kick_and_drift(bool kicked) {
     const double h = 0.5 * params.dt;
     // While the bound on the motion since the list build is well below half
     // the skin, the drift only tracks the largest speed: no grain can have
@@ -279,7 +279,7 @@ double System::kick_and_drift() {
                            inv_mass.data(), inv_inertia.data(), radius.data(), frozen.data(),
                            image_x.data(), have_ref ? ref : nullptr, have_ref ? ref + n : nullptr,
                            have_ref ? ref + 2 * (size_t)n : nullptr, h, params.dt, params.lx,
-                           params.ly, params.lz, params.top_wall, exact};
+                           params.ly, params.lz, params.top_wall, exact, !kicked};
     const bool vector = vector_grain_pass();
     double m = 0.0;
 #pragma omp parallel reduction(max : m)
@@ -289,7 +289,7 @@ double System::kick_and_drift() {
         if (vector) {
             m = kick_drift_avx512(kd, lo, hi);
         } else {
-            kick_range(h, lo, hi);
+            if (!kicked) kick_range(h, lo, hi);
             m = drift_range(lo, hi, exact);
         }
     }
@@ -357,8 +357,8 @@ void System::prepare_drag(int lo, int hi, bool cells) {
 // Compiled once with and once without the wind, so that the bed at rest runs
 // a loop with no drag code in it.
 template <bool kWind>
-void System::sum_forces(int lo, int hi, bool update_history, double kick_h, double* hist,
-                        double& drag_sum, double& ground_sum) {
+void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next,
+                        double* hist, double& drag_sum, double& ground_sum) {
     const double* z = pos.data() + 2 * (size_t)n;
     double* vx = vel.data();
     double* vy = vx + n;
@@ -459,13 +459,21 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, doub
             wy[i] += hw * ty[i];
             wz[i] += hw * tz[i];
             if (airborne[i] || nc == 0) track_hop(i);
+            if (kick_next) {  // the next step's first half kick (kick_range)
+                vx[i] += hm * f0;
+                vy[i] += hm * f1;
+                vz[i] += hm * f2;
+                wx[i] += hw * tx[i];
+                wy[i] += hw * ty[i];
+                wz[i] += hw * tz[i];
+            }
         }
     }
     for (const double d : drag) drag_sum += d;
     for (const double g : ground) ground_sum += g;
 }
 
-void System::compute_forces(bool update_history, bool finish_step) {
+void System::compute_forces(bool update_history, bool finish_step, bool kick_next) {
     const double* x = pos.data();
     const double* y = x + n;
     const double* z = y + n;
@@ -534,7 +542,7 @@ void System::compute_forces(bool update_history, bool finish_step) {
                                frozen.data(), airborne.data(), contacts.data(), floor_history.data(),
                                kParts, part_rows, part_lo, part_hi, params.gravity,
                                params.viscous_damping, params.floor, update_history,
-                               kick_h,
+                               kick_h, kick_next,
                                wind_on ? drag_rx_.data() : nullptr, drag_fac_.data(),
                                drag_cell_.data(), cp.kn, cp.kt, cp.mu, dt, rest, damping_factor_,
                                cp.gamma_n, cp.gamma_t, this, &System::track_hop_of};
@@ -569,9 +577,9 @@ void System::compute_forces(bool update_history, bool finish_step) {
             if (wind_on) prepare_drag(lo, hi, hist != nullptr);
             sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum);
         } else if (wind_on) {
-            sum_forces<true>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
+            sum_forces<true>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
         } else {
-            sum_forces<false>(lo, hi, update_history, kick_h, hist, drag_sum, ground_sum);
+            sum_forces<false>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
         }
     }
     last_drag_x = drag_sum;
@@ -587,9 +595,17 @@ void System::compute_forces(bool update_history, bool finish_step) {
 
 void System::advance(int64_t n_steps) {
     const auto& mp = params.measure;
+    // The force pass also does the next step's first half kick, except before
+    // a step that ends with a measurement (which needs the full-step
+    // velocities) and after the last.
+    bool kicked = false;
     for (int64_t s = 0; s < n_steps; ++s) {
-        rebuild_if_moved(kick_and_drift());
-        compute_forces(true, true);  // and the second half kick and hop tracking
+        rebuild_if_moved(kick_and_drift(kicked));
+        const int64_t next = steps + 1;  // this step's number
+        const bool measured = next % mp.sample_period == 0 || next % mp.profile_period == 0 ||
+                              (params.wind.enabled && next % params.wind.bed_height_period == 0);
+        kicked = s + 1 < n_steps && !measured;
+        compute_forces(true, true, kicked);  // and the second half kick and hop tracking
         if (params.wind.enabled && steps % params.wind.bed_height_period == 0) update_bed_height();
         if (steps % mp.sample_period == 0) sample_scalars();
         if (steps % mp.profile_period == 0) sample_profiles();

@@ -95,13 +95,14 @@ private:
     void validate() const;
     // Forces and torques at the current positions; update_history advances
     // the tangential histories by dt; finish_step then ends the time step
-    // (clock, second half kick, hop tracking).
-    void compute_forces(bool update_history, bool finish_step);
-    // First half kick and drift; returns the largest squared displacement
-    // since the last list build.
-    double kick_and_drift();
+    // (clock, second half kick, hop tracking); kick_next then also does the
+    // next step's first half kick.
+    void compute_forces(bool update_history, bool finish_step, bool kick_next);
+    // First half kick (unless the last force pass did it: kicked) and drift;
+    // returns the largest squared displacement since the last list build.
+    double kick_and_drift(bool kicked);
     template <bool kWind>
-    void sum_forces(int lo, int hi, bool update_history, double kick_h, double* hist,
+    void sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next, double* hist,
                     double& drag_sum, double& ground_sum);
     ContactForce floor_contact(int i, double overlap, bool update_history);
     // track_hop as a callback of the vectorised per-grain pass (grain_pass.hpp).
