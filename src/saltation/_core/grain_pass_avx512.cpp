@@ -233,8 +233,11 @@ double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
         const __mmask8 in = (__mmask8)((1u << count) - 1u);
         // The kick, every grain (a frozen one has 1/m = 1/I = 0 and stays at
         // rest), unless the force pass did it.
-        const __m512d hm = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_mass + i));
-        const __m512d hw = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_inertia + i));
+        __m512d hm = zero, hw = zero;
+        if (a.kick) {
+            hm = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_mass + i));
+            hw = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_inertia + i));
+        }
         __m512d v[3];
         double* vel[3] = {a.vx, a.vy, a.vz};
         double* omega[3] = {a.wx, a.wy, a.wz};

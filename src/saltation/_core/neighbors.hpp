@@ -9,12 +9,12 @@
 // its frozen neighbours, so every pair is evaluated once. Frozen grains hold
 // no list, so frozen-frozen pairs never appear (SI §S1.2).
 #pragma once
-#include "aligned.hpp"
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
 
+#include "aligned.hpp"
 #include "contact.hpp"  // SALTATION_INLINE
 
 namespace saltation {

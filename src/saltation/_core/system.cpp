@@ -452,21 +452,17 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
             // on the new velocity and contacts: only a grain in flight, or
             // one with no contact, has a hop to track.
             const double hm = kick_h * inv_mass[i], hw = kick_h * inv_inertia[i];
-            vx[i] += hm * f0;
-            vy[i] += hm * f1;
-            vz[i] += hm * f2;
-            wx[i] += hw * tx[i];
-            wy[i] += hw * ty[i];
-            wz[i] += hw * tz[i];
-            if (airborne[i] || nc == 0) track_hop(i);
-            if (kick_next) {  // the next step's first half kick (kick_range)
+            const auto kick = [&] {
                 vx[i] += hm * f0;
                 vy[i] += hm * f1;
                 vz[i] += hm * f2;
                 wx[i] += hw * tx[i];
                 wy[i] += hw * ty[i];
                 wz[i] += hw * tz[i];
-            }
+            };
+            kick();
+            if (airborne[i] || nc == 0) track_hop(i);
+            if (kick_next) kick();  // the next step's first half kick (kick_range)
         }
     }
     for (const double d : drag) drag_sum += d;
