@@ -109,25 +109,21 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
         const __m512d wz = _mm512_maskz_loadu_pd(in, a.wz + i);
         // f = -visc m v - m g z; t = -(visc I) w (sum_forces)
         const __m512d nvm = _mm512_mul_pd(neg_visc, mi);
-        alignas(64) double f[3][8], t[3][8];
-        _mm512_store_pd(f[0], _mm512_mul_pd(nvm, vx));
-        _mm512_store_pd(f[1], _mm512_mul_pd(nvm, vy));
-        _mm512_store_pd(f[2], _mm512_sub_pd(_mm512_mul_pd(_mm512_xor_pd(mi, sign), g),
-                                            _mm512_mul_pd(_mm512_mul_pd(visc, mi), vz)));
+        __m512d f[3] = {_mm512_mul_pd(nvm, vx), _mm512_mul_pd(nvm, vy),
+                        _mm512_sub_pd(_mm512_mul_pd(_mm512_xor_pd(mi, sign), g),
+                                      _mm512_mul_pd(_mm512_mul_pd(visc, mi), vz))};
         __m512d vi = zero;
         if (a.viscous_damping != 0.0)
             vi = _mm512_maskz_div_pd(mobile, visc, _mm512_maskz_loadu_pd(in, a.inv_inertia + i));
         const __m512d nvi = _mm512_xor_pd(vi, sign);
-        _mm512_store_pd(t[0], _mm512_mul_pd(nvi, wx));
-        _mm512_store_pd(t[1], _mm512_mul_pd(nvi, wy));
-        _mm512_store_pd(t[2], _mm512_mul_pd(nvi, wz));
+        __m512d t[3] = {_mm512_mul_pd(nvi, wx), _mm512_mul_pd(nvi, wy), _mm512_mul_pd(nvi, wz)};
         if (a.drag_rx) {
             // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
             const __m512d fac = _mm512_maskz_loadu_pd(in, a.drag_fac + i);
             const __m512d dx = _mm512_mul_pd(_mm512_xor_pd(fac, sign), _mm512_maskz_loadu_pd(in, a.drag_rx + i));
-            _mm512_store_pd(f[0], _mm512_add_pd(_mm512_load_pd(f[0]), dx));
-            _mm512_store_pd(f[1], _mm512_sub_pd(_mm512_load_pd(f[1]), _mm512_mul_pd(fac, vy)));
-            _mm512_store_pd(f[2], _mm512_sub_pd(_mm512_load_pd(f[2]), _mm512_mul_pd(fac, vz)));
+            f[0] = _mm512_add_pd(f[0], dx);
+            f[1] = _mm512_sub_pd(f[1], _mm512_mul_pd(fac, vy));
+            f[2] = _mm512_sub_pd(f[2], _mm512_mul_pd(fac, vz));
             drag = _mm512_mask_add_pd(drag, mobile, drag, dx);
             if (hist) {  // in grain order, as the scalar pass adds them
                 alignas(64) double d[8];
@@ -149,10 +145,8 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
                 const v8d force[3] = {cf.force.x, cf.force.y, cf.force.z};
                 const v8d n_x_ft[3] = {cf.n_x_ft.x, cf.n_x_ft.y, cf.n_x_ft.z};
                 for (int c = 0; c < 3; ++c) {
-                    const __m512d fc = _mm512_load_pd(f[c]), tc = _mm512_load_pd(t[c]);
-                    _mm512_store_pd(f[c], _mm512_mask_add_pd(fc, touching, fc, (__m512d)force[c]));
-                    _mm512_store_pd(t[c], _mm512_mask_sub_pd(tc, touching, tc,
-                                                             _mm512_mul_pd(ri, (__m512d)n_x_ft[c])));
+                    f[c] = _mm512_mask_add_pd(f[c], touching, f[c], (__m512d)force[c]);
+                    t[c] = _mm512_mask_sub_pd(t[c], touching, t[c], _mm512_mul_pd(ri, (__m512d)n_x_ft[c]));
                 }
                 floor_fx = _mm512_maskz_mov_pd(touching, (__m512d)force[0]);
             }
@@ -167,13 +161,13 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
                 _mm512_mask_storeu_pd(h + 16, (__mmask8)(bits >> 16), zero);
             }
         }
-        const __m512d f0 = _mm512_maskz_add_pd(mobile, _mm512_load_pd(f[0]), sum[kRowFx]);
-        const __m512d f1 = _mm512_maskz_add_pd(mobile, _mm512_load_pd(f[1]), sum[kRowFy]);
-        const __m512d f2 = _mm512_maskz_add_pd(mobile, _mm512_load_pd(f[2]), sum[kRowFz]);
+        const __m512d f0 = _mm512_maskz_add_pd(mobile, f[0], sum[kRowFx]);
+        const __m512d f1 = _mm512_maskz_add_pd(mobile, f[1], sum[kRowFy]);
+        const __m512d f2 = _mm512_maskz_add_pd(mobile, f[2], sum[kRowFz]);
         // SI Eq. 6: the torque of the contacts is -R n x F_t.
-        const __m512d t0 = _mm512_maskz_sub_pd(mobile, _mm512_load_pd(t[0]), _mm512_mul_pd(ri, sum[kRowNx]));
-        const __m512d t1 = _mm512_maskz_sub_pd(mobile, _mm512_load_pd(t[1]), _mm512_mul_pd(ri, sum[kRowNy]));
-        const __m512d t2 = _mm512_maskz_sub_pd(mobile, _mm512_load_pd(t[2]), _mm512_mul_pd(ri, sum[kRowNz]));
+        const __m512d t0 = _mm512_maskz_sub_pd(mobile, t[0], _mm512_mul_pd(ri, sum[kRowNx]));
+        const __m512d t1 = _mm512_maskz_sub_pd(mobile, t[1], _mm512_mul_pd(ri, sum[kRowNy]));
+        const __m512d t2 = _mm512_maskz_sub_pd(mobile, t[2], _mm512_mul_pd(ri, sum[kRowNz]));
         const __m256i pairs = _mm512_cvttpd_epi32(sum[kRowContacts]);
         const __m256i nc = _mm256_maskz_mov_epi32(
             mobile, _mm256_mask_add_epi32(pairs, touching, pairs, _mm256_set1_epi32(1)));
