@@ -1,7 +1,7 @@
 """The per-grain passes 8 grains at a time (grain_pass.hpp, AVX-512: the kick
 and drift, the per-grain totals, and the neighbour search's candidate test,
 neighbor_search.hpp) are bit for bit the scalar ones: the same operations in the same order, compiled without fused
-multiply-adds. Covered: frozen grains, floor contacts, global viscous
+multiply-adds. Covered: frozen grains, floor contacts (restitution and LAMMPS damping), global viscous
 damping, the wind's drag and its feedback histogram, grains in flight (hop tracking), the periodic wrap (image counts),
 the specular top wall, list builds from both skin checks, a count of grains
 that is not a multiple of 8, and the pair rows of several partitions."""
@@ -16,9 +16,11 @@ pytestmark = pytest.mark.skipif("avx512" not in _core.pair_kernels(),
                                 reason="this CPU does not run the AVX-512 variant")
 
 
-def run(vector: bool, viscous: float, lz_dm: float, speed: float, ustar: float):
+def run(vector: bool, viscous: float, lz_dm: float, speed: float, ustar: float, gamma: float):
     """A falling, bouncing heap of 203 grains on the floor, 15 of them
-    frozen; under the wind (feedback on) when ustar > 0 (m/s)."""
+    frozen; under the wind (feedback on) when ustar > 0 (m/s); with the
+    LAMMPS convention's gamma_n = gamma, gamma_t = gamma / 2 (1/s) when
+    gamma > 0, else restitution damping."""
     chosen = _core.pair_kernel()
     _core.set_pair_kernel("avx512")
     _core.set_vector_grain_pass(vector)
@@ -27,6 +29,9 @@ def run(vector: bool, viscous: float, lz_dm: float, speed: float, ustar: float):
         L = 8 * D_M
         p = params(L, L, lz_dm * D_M, e=0.9, mu=0.3, gravity=9.81, dt=1e-6, floor=True)
         p.viscous_damping = viscous
+        if gamma > 0:
+            p.contact.use_restitution = False
+            p.contact.gamma_n, p.contact.gamma_t = gamma, gamma / 2
         if ustar > 0:
             p.wind.enabled, p.wind.feedback, p.wind.ustar = True, True, ustar
             p.wind.z0, p.wind.dz = D_M / 30, D_M / 2
@@ -48,11 +53,11 @@ def run(vector: bool, viscous: float, lz_dm: float, speed: float, ustar: float):
         _core.set_pair_kernel(chosen)
 
 
-@pytest.mark.parametrize("viscous, lz_dm, speed, ustar",
-                         [(0.0, 20, 0.3, 0.0), (50.0, 20, 0.3, 0.0), (0.0, 7, 2.0, 0.0),
-                          (0.0, 40, 0.3, 0.5)])
-def test_vector_grain_pass_is_bit_for_bit_the_scalar_one(viscous, lz_dm, speed, ustar):
-    ref, got = run(False, viscous, lz_dm, speed, ustar), run(True, viscous, lz_dm, speed, ustar)
+@pytest.mark.parametrize("viscous, lz_dm, speed, ustar, gamma",
+                         [(0.0, 20, 0.3, 0.0, 0.0), (50.0, 20, 0.3, 0.0, 0.0), (0.0, 7, 2.0, 0.0, 0.0),
+                          (0.0, 40, 0.3, 0.5, 0.0), (0.0, 20, 0.3, 0.0, 8e3)])
+def test_vector_grain_pass_is_bit_for_bit_the_scalar_one(viscous, lz_dm, speed, ustar, gamma):
+    ref, got = (run(vector, viscous, lz_dm, speed, ustar, gamma) for vector in (False, True))
     for k in ref[0]:
         np.testing.assert_array_equal(ref[0][k], got[0][k], err_msg=k)
     for k in ref[1]:

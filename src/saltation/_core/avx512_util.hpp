@@ -8,6 +8,26 @@
 
 namespace saltation {
 
+typedef double v8d __attribute__((vector_size(64)));
+
+// The lanes l < count (count 0 to 8).
+SALTATION_INLINE __mmask8 lanes_below(int count) { return (__mmask8)((1u << count) - 1u); }
+
+// The operations of a lanes type (contact.hpp) on 8 doubles with mask
+// registers as conditions, shared by the pair kernel's lanes and the floor
+// contact's (grain_pass_avx512.cpp); each adds its own rsqrt.
+struct Avx512MaskLanes {
+    using T = v8d;
+    using M = __mmask8;  // one bit per lane
+    static SALTATION_INLINE T splat(double s) { return T{} + s; }
+    static SALTATION_INLINE T select(M c, T a, T b) { return (T)_mm512_mask_blend_pd(c, (__m512d)b, (__m512d)a); }
+    static SALTATION_INLINE T abs(T a) { return (T)_mm512_abs_pd((__m512d)a); }
+    static SALTATION_INLINE bool any(M c) { return c != 0; }
+    static SALTATION_INLINE M lt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_LT_OQ); }
+    static SALTATION_INLINE M gt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GT_OQ); }
+    static SALTATION_INLINE M ge(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GE_OQ); }
+};
+
 // The 8 x 8 transpose of doubles: out[c][l] = in[l][c].
 SALTATION_INLINE void transpose8x8(const __m512d (&in)[8], __m512d (&out)[8]) {
     __m512d t[8], s[8];

@@ -52,6 +52,7 @@ struct ScalarLanes {
     static SALTATION_INLINE T select(M c, T a, T b) { return c ? a : b; }
     static SALTATION_INLINE T abs(T a) { return std::fabs(a); }
     static SALTATION_INLINE T rsqrt(T a) { return saltation::rsqrt(a); }
+    static SALTATION_INLINE T sqrt(T a) { return std::sqrt(a); }
     static SALTATION_INLINE bool any(M c) { return c; }
     static SALTATION_INLINE M lt(T a, T b) { return a < b; }
     static SALTATION_INLINE M gt(T a, T b) { return a > b; }
@@ -80,6 +81,24 @@ struct DampingT {
     T cn, ct;
 };
 using Damping = DampingT<double>;
+
+// The damping of a contact of effective mass m_eff (kg), DESIGN §2.2: in
+// restitution mode gamma_n = gamma_t = 2 zeta sqrt(kn / m_eff), so
+// c_n = c_t = factor sqrt(m_eff) with factor = 2 zeta sqrt(kn); in the
+// LAMMPS convention c_n = gamma_n m_eff, c_t = gamma_t m_eff.
+struct DampingLaw {
+    bool restitution;
+    double factor;            // sqrt(kg)/s, restitution mode
+    double gamma_n, gamma_t;  // 1/s, LAMMPS convention
+    template <class L>
+    SALTATION_INLINE DampingT<typename L::T> of(typename L::T meff) const {
+        if (restitution) {
+            const typename L::T cn = factor * L::sqrt(meff);
+            return {cn, cn};
+        }
+        return {gamma_n * meff, gamma_t * meff};
+    }
+};
 
 // Result of one contact evaluation, as seen by grain i.
 template <class T>

@@ -39,11 +39,9 @@ struct GrainPassArgs {
     const int32_t* drag_cell;
     // The floor contact (System::floor_contact): the contact law's constants,
     // the history increment's time step (s; 0: not advanced), and the
-    // damping of a grain of mass m: c_n = c_t = damping_factor sqrt(m) in
-    // restitution mode, else c_n = gamma_n m, c_t = gamma_t m.
+    // damping, of m_eff = the grain's mass.
     double kn, kt, mu, floor_dt;
-    bool restitution;
-    double damping_factor, gamma_n, gamma_t;
+    DampingLaw damping;
     // Back into System: hop tracking of grain i.
     void* system;
     void (*track_hop)(void* system, int i);

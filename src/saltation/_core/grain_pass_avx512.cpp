@@ -12,28 +12,20 @@
 namespace saltation {
 
 namespace {
-typedef double v8d __attribute__((vector_size(64)));
 typedef unsigned long long v8u __attribute__((vector_size(64)));
 
 // The contact law's lanes (contact.hpp) for the floor contacts of 8 grains:
-// the operations of ScalarLanes, its rsqrt included (the bit-level seed and
-// four Newton steps), so that each lane is bit for bit System::floor_contact.
-struct FloorLanes {
-    using T = v8d;
-    using M = __mmask8;
-    static SALTATION_INLINE T splat(double s) { return T{} + s; }
-    static SALTATION_INLINE T select(M c, T a, T b) { return (T)_mm512_mask_blend_pd(c, (__m512d)b, (__m512d)a); }
-    static SALTATION_INLINE T abs(T a) { return (T)_mm512_abs_pd((__m512d)a); }
+// the operations of ScalarLanes, its rsqrt (the bit-level seed and four
+// Newton steps) and sqrt included, so that each lane is bit for bit
+// System::floor_contact.
+struct FloorLanes : Avx512MaskLanes {
     static SALTATION_INLINE T rsqrt(T a) {
         T y = (T)(0x5FE6EB50C7B537A9ULL - ((v8u)a >> 1));
         const T h = 0.5 * a;
         for (int step = 0; step < 4; ++step) y *= 1.5 - h * y * y;
         return y;
     }
-    static SALTATION_INLINE bool any(M c) { return c != 0; }
-    static SALTATION_INLINE M lt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_LT_OQ); }
-    static SALTATION_INLINE M gt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GT_OQ); }
-    static SALTATION_INLINE M ge(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GE_OQ); }
+    static SALTATION_INLINE T sqrt(T a) { return (T)_mm512_sqrt_pd((__m512d)a); }
 };
 
 // The floor contacts (normal +z) of grains i..i+7 where `touching`, as
@@ -50,13 +42,7 @@ SALTATION_INLINE ContactForceT<v8d> floor_contacts(const GrainPassArgs& a, int i
         xi0[c] = (v8d)_mm512_mask_i32gather_pd(_mm512_setzero_pd(), touching,
                                               _mm256_add_epi32(at, _mm256_set1_epi32(c)), a.floor_history, 8);
     const v8d r = (v8d)_mm512_maskz_mov_pd(touching, ri), m = (v8d)_mm512_maskz_mov_pd(touching, mi);
-    DampingT<v8d> damp;
-    if (a.restitution) {
-        damp.cn = damp.ct = a.damping_factor * (v8d)_mm512_sqrt_pd((__m512d)m);
-    } else {
-        damp.cn = a.gamma_n * m;
-        damp.ct = a.gamma_t * m;
-    }
+    const DampingT<v8d> damp = a.damping.of<FloorLanes>(m);
     const auto lane = [&](__m512d x) { return (v8d)_mm512_maskz_mov_pd(touching, x); };
     const ContactForceT<v8d> cf = contact_force_lanes<FloorLanes>(
         {zero, zero, one}, lane(overlap), {lane(v[0]), lane(v[1]), lane(v[2])},
@@ -83,7 +69,7 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
     __m512d ground = zero, drag = zero;  // lane l: the grains lo + l + 8k (sum_forces)
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
-        const __mmask8 in = (__mmask8)((1u << count) - 1u);
+        const __mmask8 in = lanes_below(count);
         // The pair sums: each lane's rows, zeroed once read, in partition order.
         __m512d row[8];
         for (int l = 0; l < 8; ++l) row[l] = zero;
@@ -224,7 +210,7 @@ double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
     __m512d m = _mm512_set1_pd(a.exact && !a.ref_x ? INFINITY : 0.0);
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
-        const __mmask8 in = (__mmask8)((1u << count) - 1u);
+        const __mmask8 in = lanes_below(count);
         // The kick, every grain (a frozen one has 1/m = 1/I = 0 and stays at
         // rest), unless the force pass did it.
         __m512d hm = zero, hw = zero;

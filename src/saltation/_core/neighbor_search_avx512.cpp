@@ -22,7 +22,7 @@ int64_t find_candidates_avx512(const CandidateArgs& args, int si, const int64_t*
         const __m512i cell = _mm512_set1_epi64(target[c]);
         for (int32_t s = begin[c]; s < end[c]; s += 8) {
             const int left = end[c] - s;
-            const __mmask8 in = (__mmask8)(left >= 8 ? 0xFF : (1u << left) - 1u);
+            const __mmask8 in = lanes_below(left >= 8 ? 8 : left);
             const __mmask8 same_cell = _mm512_mask_cmpeq_epi64_mask(in, _mm512_maskz_loadu_epi64(in, a.cell + s), cell);
             const __m256i j = _mm256_maskz_loadu_epi32(in, a.item + s);
             const __m128i frozen8 = _mm_maskz_loadu_epi8(in, a.frozen + s);

@@ -10,22 +10,9 @@
 namespace saltation {
 
 namespace {
-typedef double v8d __attribute__((vector_size(64)));
-
-inline __mmask8 lanes_below(int count) { return (__mmask8)((1u << count) - 1u); }
-
-struct Avx512Lanes {
+struct Avx512Lanes : Avx512MaskLanes {
     static constexpr int W = 8;
-    using T = v8d;
-    using M = __mmask8;  // one bit per lane
     using I = __m256i;
-    static SALTATION_INLINE T splat(double s) { return T{} + s; }
-    static SALTATION_INLINE T select(M c, T a, T b) { return (T)_mm512_mask_blend_pd(c, (__m512d)b, (__m512d)a); }
-    static SALTATION_INLINE T abs(T a) { return (T)_mm512_abs_pd((__m512d)a); }
-    static SALTATION_INLINE bool any(M c) { return c != 0; }
-    static SALTATION_INLINE M lt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_LT_OQ); }
-    static SALTATION_INLINE M gt(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GT_OQ); }
-    static SALTATION_INLINE M ge(T a, T b) { return _mm512_cmp_pd_mask((__m512d)a, (__m512d)b, _CMP_GE_OQ); }
     // 1/sqrt: the 14-bit hardware estimate and two Newton steps (relative
     // error 2^-14 -> 5.6e-9 -> 4.7e-17, then rounding: within a few ulp).
     static SALTATION_INLINE T rsqrt(T a) {

@@ -112,21 +112,15 @@ void System::resize_per_grain() {
     airborne.resize(n, 0);
     liftoff.resize(6 * (size_t)n, 0.0);
     image_x.resize(n, 0);
-    const double lnz = std::log(params.contact.restitution);
-    damping_factor_ = params.contact.use_restitution
-                          ? 2.0 * (-lnz / std::sqrt(M_PI * M_PI + lnz * lnz)) *
-                                std::sqrt(params.contact.kn)
-                          : 0.0;
+    const auto& cp = params.contact;
+    const double lnz = std::log(cp.restitution);
+    // 2 zeta sqrt(kn), zeta = -ln e / sqrt(pi^2 + ln^2 e) (DESIGN §2.2)
+    const double factor =
+        cp.use_restitution ? 2.0 * (-lnz / std::sqrt(M_PI * M_PI + lnz * lnz)) * std::sqrt(cp.kn) : 0.0;
+    damping_law_ = {cp.use_restitution, factor, cp.gamma_n, cp.gamma_t};
 }
 
-Damping System::damping_for(double meff) const {
-    if (params.contact.use_restitution) {
-        // gamma_n = 2 zeta sqrt(kn / meff), c = gamma_n meff; gamma_t = gamma_n (DESIGN §2.2)
-        const double cn = damping_factor_ * std::sqrt(meff);
-        return {cn, cn};
-    }
-    return {params.contact.gamma_n * meff, params.contact.gamma_t * meff};
-}
+Damping System::damping_for(double meff) const { return damping_law_.of<ScalarLanes>(meff); }
 
 double System::contact_time_lightest_pair() const {
     double mmin = INFINITY;
@@ -179,7 +173,7 @@ void System::fill_pair_coefficients() {
         for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k) {
             const int j = neighbors.index[k];
             const double meff = frozen[j] ? mass[i] : mass[i] * mass[j] / (mass[i] + mass[j]);
-            neighbors.pair_coef[k] = rest ? damping_factor_ * std::sqrt(meff) : meff;
+            neighbors.pair_coef[k] = rest ? damping_for(meff).cn : meff;
         }
     }
 }
@@ -540,8 +534,8 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
                                params.viscous_damping, params.floor, update_history,
                                kick_h, kick_next,
                                wind_on ? drag_rx_.data() : nullptr, drag_fac_.data(),
-                               drag_cell_.data(), cp.kn, cp.kt, cp.mu, dt, rest, damping_factor_,
-                               cp.gamma_n, cp.gamma_t, this, &System::track_hop_of};
+                               drag_cell_.data(), cp.kn, cp.kt, cp.mu, dt, damping_law_, this,
+                               &System::track_hop_of};
     int64_t overlaps = 0;
 #pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps)
     {
@@ -597,14 +591,14 @@ void System::advance(int64_t n_steps) {
     bool kicked = false;
     for (int64_t s = 0; s < n_steps; ++s) {
         rebuild_if_moved(kick_and_drift(kicked));
-        const int64_t next = steps + 1;  // this step's number
-        const bool measured = next % mp.sample_period == 0 || next % mp.profile_period == 0 ||
-                              (params.wind.enabled && next % params.wind.bed_height_period == 0);
-        kicked = s + 1 < n_steps && !measured;
+        const int64_t step = steps + 1;  // the number of this step
+        const bool bed_height = params.wind.enabled && step % params.wind.bed_height_period == 0;
+        const bool scalars = step % mp.sample_period == 0, profiles = step % mp.profile_period == 0;
+        kicked = s + 1 < n_steps && !(bed_height || scalars || profiles);
         compute_forces(true, true, kicked);  // and the second half kick and hop tracking
-        if (params.wind.enabled && steps % params.wind.bed_height_period == 0) update_bed_height();
-        if (steps % mp.sample_period == 0) sample_scalars();
-        if (steps % mp.profile_period == 0) sample_profiles();
+        if (bed_height) update_bed_height();
+        if (scalars) sample_scalars();
+        if (profiles) sample_profiles();
     }
 }
 

@@ -134,7 +134,7 @@ private:
     // pairs overlapped in the last pass (-1 before the first).
     AlignedVector<int32_t> overlap_list_;
     int64_t last_overlaps_ = -1;
-    double damping_factor_ = 0.0;  // 2 zeta sqrt(kn) in restitution mode
+    DampingLaw damping_law_{};  // of params.contact (resize_per_grain)
 };
 
 }  // namespace saltation
