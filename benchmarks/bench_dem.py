@@ -109,6 +109,16 @@ def tile(a: np.ndarray, lx: float, shift: bool) -> np.ndarray:
     return np.vstack([a + ([k * lx, 0, 0] if shift else 0) for k in range(TILES)])
 
 
+def big_settled_state(settled: dict) -> dict:
+    """The 30 000-grain W1 bed: the settled small bed tiled TILES times
+    along x, its seams relaxed for 2 000 steps."""
+    big = make_system(system_params(BIG), tile(settled["pos"], SMALL.lengths()[0], True),
+                      np.tile(settled["radii"], TILES), SMALL.grains.density)
+    big.advance(2000)
+    return {"pos": big.positions, "radii": big.radii, "vel": big.velocities,
+            "omega": big.angular_velocities}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=2000)
@@ -126,11 +136,7 @@ def main():
     lx = SMALL.lengths()[0]
     settled = {"pos": small_bed.state["pos"].reshape(3, n).T, "radii": small_bed.radii,
                "vel": np.zeros((n, 3)), "omega": np.zeros((n, 3))}
-    big = make_system(system_params(BIG), tile(settled["pos"], lx, True),
-                      np.tile(settled["radii"], TILES), rho)
-    big.advance(2000)  # relax the seams
-    big_settled = {"pos": big.positions, "radii": big.radii, "vel": big.velocities,
-                   "omega": big.angular_velocities}
+    big_settled = big_settled_state(settled)
     salt = small_saltating_state(small_bed, dt, a.saltation_time)
     big_salt = {"pos": tile(salt["pos"], lx, True), "radii": np.tile(salt["radii"], TILES),
                 "vel": tile(salt["vel"], lx, False), "omega": tile(salt["omega"], lx, False),

@@ -98,12 +98,7 @@ def bench_bed(grains: int):
     if grains == 30000:
         if not BENCH_BIG.exists():
             _core.set_num_threads(2)
-            lx = bd.SMALL.lengths()[0]
-            big = bd.make_system(system_params(bd.BIG), bd.tile(st["pos"], lx, True),
-                                 np.tile(st["radii"], bd.TILES), rho)
-            big.advance(2000)  # relax the seams, as bench_dem does
-            np.savez(BENCH_BIG, pos=big.positions, radii=big.radii, vel=big.velocities,
-                     omega=big.angular_velocities)
+            np.savez(BENCH_BIG, **bd.big_settled_state(st))
         with np.load(BENCH_BIG) as f:
             st = {k: f[k] for k in f.files}
     return system_params(bd.with_lammps_damping(scn)), st, rho
