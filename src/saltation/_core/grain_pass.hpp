@@ -30,7 +30,10 @@ struct GrainPassArgs {
     bool floor, update_history;
     double kick_h;  // s; 0: no second half kick and no hop tracking
     // Then also the next step's first half kick (with kick_h), which its
-    // kick and drift then skip (KickDriftArgs::kick false).
+    // kick and drift then skip (KickDriftArgs::kick false). The forces and
+    // torques are then not stored: only that kick would read them, and the
+    // next pass, which has kick_next false before anything else reads them
+    // (a measurement, the end of System::advance), stores its own.
     bool kick_next;
     // The wind (System::prepare_drag): v_x - u(z) (m/s) and the drag factor
     // (kg/s) per grain, and the wind cell of each grain (-1 below h0);

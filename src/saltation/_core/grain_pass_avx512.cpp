@@ -157,12 +157,14 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
         const __m256i pairs = _mm512_cvttpd_epi32(sum[kRowContacts]);
         const __m256i nc = _mm256_maskz_mov_epi32(
             mobile, _mm256_mask_add_epi32(pairs, touching, pairs, _mm256_set1_epi32(1)));
-        _mm512_mask_storeu_pd(a.fx + i, in, f0);
-        _mm512_mask_storeu_pd(a.fy + i, in, f1);
-        _mm512_mask_storeu_pd(a.fz + i, in, f2);
-        _mm512_mask_storeu_pd(a.tx + i, in, t0);
-        _mm512_mask_storeu_pd(a.ty + i, in, t1);
-        _mm512_mask_storeu_pd(a.tz + i, in, t2);
+        if (!a.kick_next) {  // else nothing reads them before the next pass (GrainPassArgs)
+            _mm512_mask_storeu_pd(a.fx + i, in, f0);
+            _mm512_mask_storeu_pd(a.fy + i, in, f1);
+            _mm512_mask_storeu_pd(a.fz + i, in, f2);
+            _mm512_mask_storeu_pd(a.tx + i, in, t0);
+            _mm512_mask_storeu_pd(a.ty + i, in, t1);
+            _mm512_mask_storeu_pd(a.tz + i, in, t2);
+        }
         _mm256_mask_storeu_epi32(a.contacts + i, in, nc);
         // The ground's x-force on these grains: the floor's, then the frozen partners'.
         ground = _mm512_mask_add_pd(ground, touching, ground, floor_fx);
@@ -178,12 +180,18 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
             for (int c = 0; c < 3; ++c) {
                 v[c] = _mm512_add_pd(v[c], _mm512_mul_pd(hm, force[c]));
                 w[c] = _mm512_add_pd(w[c], _mm512_mul_pd(hw, torque[c]));
-                _mm512_mask_storeu_pd(vel[c] + i, mobile, v[c]);
-                _mm512_mask_storeu_pd(omega[c] + i, mobile, w[c]);
             }
             const __m128i air8 = _mm_maskz_loadu_epi8(in, a.airborne + i);
             const __mmask8 hop = mobile & (_mm_cmpneq_epi8_mask(air8, _mm_setzero_si128()) |
                                            _mm256_cmpeq_epi32_mask(nc, _mm256_setzero_si256()));
+            // The full-step velocities: for hop tracking, which reads them,
+            // and unless the next kick follows, for the step's end.
+            const __mmask8 full = a.kick_next ? hop : mobile;
+            if (full)
+                for (int c = 0; c < 3; ++c) {
+                    _mm512_mask_storeu_pd(vel[c] + i, full, v[c]);
+                    _mm512_mask_storeu_pd(omega[c] + i, full, w[c]);
+                }
             for (unsigned m = hop; m; m &= m - 1) a.track_hop(a.system, i + __builtin_ctz(m));
             if (a.kick_next)  // the next step's first half kick, as kick_drift_avx512 would do it
                 for (int c = 0; c < 3; ++c) {
@@ -265,7 +273,11 @@ double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
                 v[2] = _mm512_mask_xor_pd(v[2], reflect, v[2], sign);
             }
         }
-        for (int c = 0; c < 3; ++c) _mm512_mask_storeu_pd(vel[c] + i, in, v[c]);
+        if (a.kick) {
+            for (int c = 0; c < 3; ++c) _mm512_mask_storeu_pd(vel[c] + i, in, v[c]);
+        } else if (reflect) {  // the drift changes only the reflected v_z
+            _mm512_mask_storeu_pd(a.vz + i, reflect, v[2]);
+        }
         _mm512_mask_storeu_pd(a.x + i, in, x);
         _mm512_mask_storeu_pd(a.y + i, in, y);
         _mm512_mask_storeu_pd(a.z + i, in, z);

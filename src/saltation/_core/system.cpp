@@ -434,12 +434,17 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
         f2 += row[kRowFz];
         nc += (int)row[kRowContacts];
         ground[(i - lo) & 7] += row[kRowGroundFx];
-        fx[i] = f0;
-        fy[i] = f1;
-        fz[i] = f2;
-        tx[i] = t0 - ri * row[kRowNx];  // SI Eq. 6
-        ty[i] = t1 - ri * row[kRowNy];
-        tz[i] = t2 - ri * row[kRowNz];
+        t0 -= ri * row[kRowNx];  // SI Eq. 6
+        t1 -= ri * row[kRowNy];
+        t2 -= ri * row[kRowNz];
+        if (!kick_next) {  // else nothing reads them before the next pass (GrainPassArgs)
+            fx[i] = f0;
+            fy[i] = f1;
+            fz[i] = f2;
+            tx[i] = t0;
+            ty[i] = t1;
+            tz[i] = t2;
+        }
         contacts[i] = nc;
         if (kick_h != 0.0) {
             // The second half kick (kick_range, per grain), then hop tracking
@@ -450,9 +455,9 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
                 vx[i] += hm * f0;
                 vy[i] += hm * f1;
                 vz[i] += hm * f2;
-                wx[i] += hw * tx[i];
-                wy[i] += hw * ty[i];
-                wz[i] += hw * tz[i];
+                wx[i] += hw * t0;
+                wy[i] += hw * t1;
+                wz[i] += hw * t2;
             };
             kick();
             if (airborne[i] || nc == 0) track_hop(i);

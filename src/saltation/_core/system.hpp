@@ -65,6 +65,9 @@ public:
     int n = 0;
     SystemParams params;
     // SoA state: each of pos, vel, omega, force, torque holds x, y, z blocks of n.
+    // force and torque are those of the last force pass whenever advance()
+    // returns or measures (inside a run of steps they may be older: the force
+    // pass kicks with them, GrainPassArgs::kick_next).
     AlignedVector<double> pos, vel, omega, force, torque;
     AlignedVector<double> radius, mass, inv_mass, inv_inertia;
     AlignedVector<uint8_t> frozen;
