@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from saltation.bed import PHI_REF, SettledBed, bed_thickness, packing_fraction, prepare_bed
+from saltation.bed import PHI_REF, SettledBed, bed_key, bed_thickness, packing_fraction, prepare_bed
 from saltation.engine import system_params
-from saltation.scenario import Bed, Box, Ground, Scenario
+from saltation.scenario import Bed, Box, Ground, Run, Scenario
 
 
 @pytest.fixture(scope="module")
@@ -74,3 +74,16 @@ def test_rough_ground_is_a_frozen_monolayer():
     assert bed_thickness(s, scn.d_m) == pytest.approx(volume / (PHI_REF * lx * ly), rel=1e-12)
     # ...and N_p was chosen for 2 d_m: 176 random sizes give ~2.5 % scatter in volume
     assert bed_thickness(s, scn.d_m) / scn.d_m == pytest.approx(2.0, abs=0.15)
+
+
+def test_bed_key_follows_every_run_setting_the_pour_uses():
+    """A cached bed is reused only for the settings it was poured with: the
+    time step and both skins (which decide the list builds, hence the
+    rounding of the whole pour); the run's length and threads do not enter
+    (the dynamics do not depend on the thread count)."""
+    base = Scenario()
+    key = bed_key(base)
+    for change in ({"dt": 1e-7}, {"skin_dm": 0.3}, {"skin_min_dm": 0.01}):
+        assert bed_key(base.model_copy(update={"run": Run(**change)})) != key, change
+    for same in ({"duration": 3.0}, {"threads": 1}):
+        assert bed_key(base.model_copy(update={"run": Run(**same)})) == key, same

@@ -124,6 +124,7 @@ def bed_key(scn: Scenario) -> str:
         "seed": scn.seed,
         "dt": scn.run.dt,
         "skin_dm": scn.run.skin_dm,
+        "skin_min_dm": scn.run.skin_min_dm,  # the skins decide when lists are built, hence the rounding
         "format": 2,  # 2: half neighbour list in the saved state
     }
     return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
