@@ -6,7 +6,7 @@
 settled: the 20 x 8 d_m, delta0 = 15 d_m bed (2 644 grains), poured once and
 cached in beds/, contacts only; --bed 3000 or 30000 takes bench_dem's W1 bed
 of that size instead (30 000: ten copies of the 3 000-grain bed along x,
-relaxed 2 000 steps, cached in beds/bench_30000.npz), LAMMPS-convention
+relaxed 2 000 steps; each cached in beds/bench_<grains>.npz), LAMMPS-convention
 damping as in bench_dem's W1 rows; settled only. saltating: that bed under the wind at
 u* = 0.4 m/s (feedback on) 0.3 s after 10 grains were injected, made once
 with the installed core and cached in beds/saltating.npz; timed with the
@@ -66,7 +66,6 @@ from states import saltating_state, system_from_state  # noqa: E402
 
 SCN = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=100), bed=Bed(delta0_dm=15))
 SALTATING = Path("beds/saltating.npz")
-BENCH_BIG = Path("beds/bench_30000.npz")
 
 
 def wind_params():
@@ -87,21 +86,23 @@ def cached_saltating_state() -> dict:
 
 
 def bench_bed(grains: int):
-    """bench_dem's settled W1 bed of 3 000 or 30 000 grains: (params, state, density)."""
+    """bench_dem's settled W1 bed of 3 000 or 30 000 grains: (params, state, density).
+    Made once and cached in beds/bench_<grains>.npz (delete it to remake it)."""
     import bench_dem as bd
 
     scn = bd.SMALL if grains == 3000 else bd.BIG
-    rho = scn.grains.density
-    small = bd.prepare_bed(bd.SMALL)
-    n = len(small.radii)
-    st = {"pos": small.state["pos"].reshape(3, n).T, "radii": small.radii}
-    if grains == 30000:
-        if not BENCH_BIG.exists():
+    path = Path(f"beds/bench_{grains}.npz")
+    if not path.exists():
+        small = bd.prepare_bed(bd.SMALL)
+        n = len(small.radii)
+        st = {"pos": small.state["pos"].reshape(3, n).T, "radii": small.radii}
+        if grains == 30000:
             _core.set_num_threads(2)
-            np.savez(BENCH_BIG, **bd.big_settled_state(st))
-        with np.load(BENCH_BIG) as f:
-            st = {k: f[k] for k in f.files}
-    return system_params(bd.with_lammps_damping(scn)), st, rho
+            st = bd.big_settled_state(st)
+        np.savez(path, **st)
+    with np.load(path) as f:
+        st = {k: f[k] for k in f.files}
+    return system_params(bd.with_lammps_damping(scn)), st, scn.grains.density
 
 
 def list_build_seconds(s, count: int = 200) -> float:
