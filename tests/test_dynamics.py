@@ -165,6 +165,30 @@ def test_reproducible_same_seed_same_threads():
         assert np.array_equal(a, b)
 
 
+def test_one_call_of_n_steps_ends_as_n_calls_of_one_step():
+    """Within advance(n) the force pass also does the next step's first half
+    kick and then does not store the forces (nothing reads them before the
+    next pass); the last step of the call does neither. So the state at the
+    end, forces and tangential histories included, is bit for bit that of n
+    calls of one step. Fails if the last step kicked ahead (velocities) or
+    left stale forces."""
+    rng = np.random.default_rng(6)
+    L = 10 * D_M
+    p = params(L, L, 20 * D_M, gravity=9.81, dt=DT)
+    pos, vel = random_gas(100, L, rng)
+    one_call = system(p, pos, np.full(100, D_M), vel=vel)
+    one_call.advance(3000)
+    stepwise = system(p, pos, np.full(100, D_M), vel=vel)
+    for _ in range(3000):
+        stepwise.advance(1)
+    assert np.any(one_call.contacts)  # grains in contact: forces change every step
+    for name in ("positions", "velocities", "angular_velocities", "forces", "contacts"):
+        assert np.array_equal(getattr(one_call, name), getattr(stepwise, name)), name
+    a, b = one_call.get_state(), stepwise.get_state()
+    for k in ("torque", "nl_history"):
+        assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), k
+
+
 def test_neighbour_memory_independent_of_box_height():
     """Cells are hashed: a 1000 d tall box costs what a 50 d tall one does."""
     rng = np.random.default_rng(4)
