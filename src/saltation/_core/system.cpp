@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "drag_kernel.hpp"
 #include "grain_pass.hpp"
@@ -184,6 +185,21 @@ namespace {
 // share starts at a multiple of 8 grains, so that a thread's 8-wide loads
 // and stores stay within cache lines (aligned.hpp) and it shares none with
 // the next thread.
+// Wait until *flag == value (acquire): spin briefly, as the waits inside a
+// force pass are short, then yield, so that a thread waiting for one that is
+// not running (more threads than cores) gives it the core.
+inline void wait_until_equal(const int64_t* flag, int64_t value) {
+    for (int spins = 0; __atomic_load_n(flag, __ATOMIC_ACQUIRE) != value; ++spins) {
+        if (spins < 4096) {
+#if defined(__x86_64__) || defined(__i386__)
+            __builtin_ia32_pause();
+#endif
+        } else {
+            std::this_thread::yield();
+        }
+    }
+}
+
 inline void grain_range(int n, int tid, int nth, int& lo, int& hi) {
     const auto start = [&](int t) { return t >= nth ? n : (int)((int64_t)n * t / nth) & ~7; };
     lo = start(tid);
@@ -542,27 +558,46 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
                                drag_cell_.data(), cp.kn, cp.kt, cp.mu, dt, damping_law_, this,
                                &System::track_hop_of};
     int64_t overlaps = 0;
+    const int64_t pass = ++force_pass_;
 #pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps)
     {
         const int tid = thread_id(), nth = num_threads();
+        int lo, hi;  // this thread's grains in phase 2
+        grain_range(n, tid, nth, lo, hi);
+        const auto reaches_other_threads = [&](const NeighborList::Partition& part) {
+            return part.lo < part.hi && (part.lo < lo || part.hi > hi);
+        };
         // Phase 1: every list entry (pair_kernel.hpp), partition by partition;
         // each thread takes consecutive partitions, whose grains are mostly
-        // the ones it sums next.
-        for (int p = kParts * tid / nth; p < kParts * (tid + 1) / nth; ++p) {
-            const NeighborList::Partition& part = neighbors.partitions[p];
-            if (two_pass) {
-                int32_t* list = overlap_list_.data() + part.k0;
-                const int64_t count = pair_overlaps(pk, part.k0, part.k1, list);
-                pair_forces_listed(pk, list, count, partition_rows(p), part.lo);
-                overlaps += count;
-            } else {
-                overlaps += pair_forces(pk, part.k0, part.k1, partition_rows(p), part.lo);
+        // the ones it sums next. First those whose rows reach other threads'
+        // grains, since those threads wait for them (phase 2); each
+        // partition's rows are its own, so the order changes no sum.
+        const int p_first = kParts * tid / nth, p_end = kParts * (tid + 1) / nth;
+        for (const bool shared : {true, false}) {
+            for (int p = p_first; p < p_end; ++p) {
+                const NeighborList::Partition& part = neighbors.partitions[p];
+                if (reaches_other_threads(part) != shared) continue;
+                if (two_pass) {
+                    int32_t* list = overlap_list_.data() + part.k0;
+                    const int64_t count = pair_overlaps(pk, part.k0, part.k1, list);
+                    pair_forces_listed(pk, list, count, partition_rows(p), part.lo);
+                    overlaps += count;
+                } else {
+                    overlaps += pair_forces(pk, part.k0, part.k1, partition_rows(p), part.lo);
+                }
+                __atomic_store_n(&partition_done_[p], pass, __ATOMIC_RELEASE);
             }
         }
-#pragma omp barrier
-        // Phase 2: the per-grain totals (sum_forces).
-        int lo, hi;
-        grain_range(n, tid, nth, lo, hi);
+        // Phase 2: the per-grain totals (sum_forces), once every partition
+        // whose rows reach this thread's grains is done. Only those read
+        // these grains' state, which the totals then change (the kicks); the
+        // others may still run.
+        for (int p = 0; p < kParts; ++p) {
+            if (p >= p_first && p < p_end) continue;
+            const NeighborList::Partition& part = neighbors.partitions[p];
+            if (part.lo >= part.hi || part.hi <= lo || part.lo >= hi) continue;
+            wait_until_equal(&partition_done_[p], pass);
+        }
         double* hist = nullptr;
         if (bin_drag) {
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;

@@ -133,6 +133,10 @@ private:
     std::vector<double> row_storage_;
     int64_t row_offset_[NeighborList::kPartitions] = {};
     double* partition_rows(int p);  // the row of grain lo of partition p
+    // Force passes so far, and the pass whose pair kernel each partition has
+    // finished (read and written atomically: the threads' phase 2 waits on it).
+    int64_t force_pass_ = 0;
+    int64_t partition_done_[NeighborList::kPartitions] = {};
     // Overlapping entries of the current pass (two-pass kernel), and how many
     // pairs overlapped in the last pass (-1 before the first).
     AlignedVector<int32_t> overlap_list_;
