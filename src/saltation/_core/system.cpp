@@ -180,11 +180,6 @@ void System::fill_pair_coefficients() {
 }
 
 namespace {
-// The grains [lo, hi) of thread tid of nth: the same split in every pass of a
-// step, so that each thread updates the grains whose forces it summed. Each
-// share starts at a multiple of 8 grains, so that a thread's 8-wide loads
-// and stores stay within cache lines (aligned.hpp) and it shares none with
-// the next thread.
 // Wait until *flag == value (acquire): spin briefly, as the waits inside a
 // force pass are short, then yield, so that a thread waiting for one that is
 // not running (more threads than cores) gives it the core.
@@ -200,6 +195,11 @@ inline void wait_until_equal(const int64_t* flag, int64_t value) {
     }
 }
 
+// The grains [lo, hi) of thread tid of nth: the same split in every pass of a
+// step, so that each thread updates the grains whose forces it summed. Each
+// share starts at a multiple of 8 grains, so that a thread's 8-wide loads
+// and stores stay within cache lines (aligned.hpp) and it shares none with
+// the next thread.
 inline void grain_range(int n, int tid, int nth, int& lo, int& hi) {
     const auto start = [&](int t) { return t >= nth ? n : (int)((int64_t)n * t / nth) & ~7; };
     lo = start(tid);
