@@ -177,10 +177,13 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
             double* omega[3] = {a.wx, a.wy, a.wz};
             const __m512d force[3] = {f0, f1, f2}, torque[3] = {t0, t1, t2};
             __m512d v[3] = {vx, vy, vz}, w[3] = {wx, wy, wz};
-            for (int c = 0; c < 3; ++c) {
-                v[c] = _mm512_add_pd(v[c], _mm512_mul_pd(hm, force[c]));
-                w[c] = _mm512_add_pd(w[c], _mm512_mul_pd(hw, torque[c]));
-            }
+            const auto kick = [&] {  // a half kick of v and w
+                for (int c = 0; c < 3; ++c) {
+                    v[c] = _mm512_add_pd(v[c], _mm512_mul_pd(hm, force[c]));
+                    w[c] = _mm512_add_pd(w[c], _mm512_mul_pd(hw, torque[c]));
+                }
+            };
+            kick();
             const __m128i air8 = _mm_maskz_loadu_epi8(in, a.airborne + i);
             const __mmask8 hop = mobile & (_mm_cmpneq_epi8_mask(air8, _mm_setzero_si128()) |
                                            _mm256_cmpeq_epi32_mask(nc, _mm256_setzero_si256()));
@@ -193,12 +196,13 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
                     _mm512_mask_storeu_pd(omega[c] + i, full, w[c]);
                 }
             for (unsigned m = hop; m; m &= m - 1) a.track_hop(a.system, i + __builtin_ctz(m));
-            if (a.kick_next)  // the next step's first half kick, as kick_drift_avx512 would do it
+            if (a.kick_next) {  // the next step's first half kick, as kick_drift_avx512 would do it
+                kick();
                 for (int c = 0; c < 3; ++c) {
-                    _mm512_mask_storeu_pd(vel[c] + i, mobile, _mm512_add_pd(v[c], _mm512_mul_pd(hm, force[c])));
-                    _mm512_mask_storeu_pd(omega[c] + i, mobile,
-                                          _mm512_add_pd(w[c], _mm512_mul_pd(hw, torque[c])));
+                    _mm512_mask_storeu_pd(vel[c] + i, mobile, v[c]);
+                    _mm512_mask_storeu_pd(omega[c] + i, mobile, w[c]);
                 }
+            }
         }
     }
     alignas(64) double lanes[8];
