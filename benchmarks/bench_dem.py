@@ -161,7 +161,7 @@ def main():
                 prm.wind.feedback = fb
                 s = system_from_state(prm, st, rho)
                 ours = time_ours(s, a.steps)
-                skin = float(s.get_state()["nl_skin"])
+                skin = 2 * float(s.get_state()["nl_half_skin"].max())  # the largest
                 peers = []
                 if a.lammps_python and "lammps-damping" in name:
                     drag = None

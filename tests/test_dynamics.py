@@ -232,9 +232,10 @@ def overlaps_per_grain(s):
 
 
 def test_adaptive_skin_finds_every_contact():
-    """Each list build picks the skin 100 v_max dt within [skin_min, skin]: a
-    fast gas gets the largest, a nearly still one the smallest. Either way
-    the list holds every overlapping pair (contacts equal a brute-force count)."""
+    """Each list build gives each grain the half skin 100 |v| dt within
+    [skin_min, skin] / 2: in a fast gas most grains get the largest, in a
+    nearly still one all get the smallest. Either way the list holds every
+    overlapping pair (contacts equal a brute-force count)."""
     rng = np.random.default_rng(6)
     L = 8 * D_M
     p = params(L, L, 8 * D_M, dt=DT)
@@ -242,24 +243,57 @@ def test_adaptive_skin_finds_every_contact():
     pos, vel = random_gas(150, L, rng, speed=1.0)
     s = system(p, pos, np.full(150, D_M), vel=vel)
     s.advance(3000)
-    assert s.get_state()["nl_skin"] == pytest.approx(p.skin)
+    h = s.get_state()["nl_half_skin"]
+    assert h.max() == pytest.approx(0.5 * p.skin)
+    assert h.min() >= 0.5 * p.skin_min
+    assert np.mean(h == h.max()) > 0.5  # 100 dt at 1 m/s is 0.6 d: past the cap
     assert np.array_equal(s.contacts, overlaps_per_grain(s))
     assert s.contacts.sum() > 0
     s.set_velocities(rng.normal(0, 1e-4, (150, 3)))
     s.set_positions(s.positions)  # invalidates the list: the next step rebuilds it
     s.advance(1)
-    assert s.get_state()["nl_skin"] == pytest.approx(p.skin_min)
+    assert np.allclose(s.get_state()["nl_half_skin"], 0.5 * p.skin_min)
     for _ in range(5):  # grains in contact speed up: later builds pick larger skins
         s.advance(200)
         assert np.array_equal(s.contacts, overlaps_per_grain(s))
 
 
-def test_list_rebuilt_exactly_when_a_grain_moved_half_the_skin():
+def test_each_grain_gets_the_skin_of_its_own_speed():
+    """A bed of grains at rest with a few fast grains crossing it: the list
+    keeps the slow grains' skin at the smallest, the fast grains get room,
+    and every contact is found on every step as the fast grains hit the bed
+    (brute-force count)."""
+    rng = np.random.default_rng(11)
+    L = 8 * D_M
+    p = params(L, L, 8 * D_M, dt=DT)
+    p.skin_min = 0.01 * D_M
+    pos, vel = random_gas(150, L, rng, speed=1e-4)
+    fast = np.arange(0, 150, 15)
+    vel[fast] = rng.normal(0, 1.0, (len(fast), 3))
+    s = system(p, pos, np.full(150, D_M), vel=vel)
+    s.set_positions(s.positions)
+    s.advance(1)  # a build with these speeds (the first used the set-up velocities)
+    h = s.get_state()["nl_half_skin"]
+    slow = np.setdiff1d(np.arange(150), fast)
+    assert np.allclose(h[slow], 0.5 * p.skin_min)
+    speed = np.linalg.norm(s.velocities[fast], axis=1)
+    assert np.allclose(h[fast], np.clip(100 * speed * DT, 0.5 * p.skin_min, 0.5 * p.skin), rtol=1e-3)
+    hits = 0
+    for _ in range(400):
+        s.advance(5)
+        c = s.contacts
+        assert np.array_equal(c, overlaps_per_grain(s))
+        hits += int(c[fast].sum())
+    assert hits > 0
+
+
+def test_list_rebuilt_exactly_when_a_grain_left_its_skin():
     """The Verlet criterion, step by step: the list is rebuilt on a step if
-    and only if some grain then stands more than half the skin from where it
-    was at the last build. (The core skips measuring displacements while
-    the sum of dt max|v| since the build is below 0.45 skin; this checks
-    that the shortcut never delays a build, and never adds one.)"""
+    and only if some grain then stands farther than its half skin from where
+    it was at the last build. (The core skips measuring displacements while
+    the sum of dt max|v| since the build is below 0.9 of the smallest half
+    skin; this checks that the shortcut never delays a build, and never adds
+    one.)"""
     rng = np.random.default_rng(8)
     L = 8 * D_M
     p = params(L, L, 8 * D_M, dt=DT)
@@ -267,24 +301,25 @@ def test_list_rebuilt_exactly_when_a_grain_moved_half_the_skin():
     vel[:100] *= 0.05  # most grains slow, so the fastest ones set the bound
     s = system(p, pos, np.full(150, D_M), vel=vel)
 
-    def farthest(a, b):
-        d = (a - b).reshape(3, -1)
+    def largest_excess(a, st):
+        """max over grains of the displacement since the build less the half skin (m)."""
+        d = (a - st["nl_ref_pos"]).reshape(3, -1)
         for c, length in ((0, p.lx), (1, p.ly)):
             d[c] -= length * np.round(d[c] / length)
-        return np.sqrt((d ** 2).sum(axis=0).max())
+        return (np.sqrt((d ** 2).sum(axis=0)) - st["nl_half_skin"]).max()
 
     st = s.get_state()
     builds, rebuilt = s.neighbor_builds, 0
     for _ in range(600):
         s.advance(1)
         new = s.get_state()
-        moved = farthest(new["pos"], st["nl_ref_pos"])
+        excess = largest_excess(new["pos"], st)
         if s.neighbor_builds > builds:
             rebuilt += 1
-            assert moved > 0.5 * st["nl_skin"]
+            assert excess > 0
             assert np.array_equal(new["nl_ref_pos"], new["pos"])
         else:
-            assert moved <= 0.5 * st["nl_skin"]
+            assert excess <= 0
         builds, st = s.neighbor_builds, new
     assert rebuilt >= 5
 

@@ -85,10 +85,18 @@ class SettledBed:
         s.set_state(
             st["pos"], st["vel"], st["omega"], st["force"], st["torque"], st["floor_history"],
             st["image_x"], st["nl_start"], st["nl_index"], st["nl_history"], st["nl_ref_pos"],
-            # beds saved before the adaptive skin were listed with the fixed run.skin_dm
-            float(st.get("nl_skin", params.skin)), 0, float(st["h0"]), float(st["ground_height"]),
+            self._half_skins(params), 0, float(st["h0"]), float(st["ground_height"]),
         )
         return s
+
+    def _half_skins(self, params: _core.SystemParams) -> np.ndarray:
+        """Half skin of each grain at the last list build (m). Beds saved
+        before the per-grain skin hold one skin for all grains (nl_skin), and
+        those before the adaptive skin were listed with the fixed run.skin_dm."""
+        st = self.state
+        if "nl_half_skin" in st:
+            return st["nl_half_skin"]
+        return np.full(len(self.radii), 0.5 * float(st.get("nl_skin", params.skin)))
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)

@@ -164,9 +164,9 @@ class Run(_Model):
         "largest Verlet skin (d_m); 0.4 is the fastest on a saltating bed "
         "(docs/benchmarks/README.md)"))
     skin_min_dm: float = Field(0.005, gt=0, description=(
-        "smallest Verlet skin (d_m): each list build picks 100 v_max dt within "
-        "[skin_min_dm, skin_dm]; equal values fix the skin; 0.005 is the fastest "
-        "on a bed at rest (docs/benchmarks/README.md)"))
+        "smallest Verlet skin (d_m): each list build gives each grain the skin "
+        "200 |v| dt within [skin_min_dm, skin_dm]; equal values fix the skin; "
+        "0.005 is the fastest on a bed at rest (docs/benchmarks/README.md)"))
     threads: Optional[int] = Field(None, ge=1)
     sample_period: int = Field(10, ge=1, description="steps between scalar samples")
     profile_period: int = Field(100, ge=1, description="steps between profile samples")

@@ -255,7 +255,7 @@ NB_MODULE(_core, m) {
             const std::vector<double> rows = s.neighbors.history_rows();
             d["nl_history"] = new_array(rows.data(), {rows.size()});
             d["nl_ref_pos"] = new_array(s.neighbors.ref_pos.data(), {s.neighbors.ref_pos.size()});
-            d["nl_skin"] = s.neighbors.skin;
+            d["nl_half_skin"] = new_array(s.neighbors.half_skin.data(), {s.neighbors.half_skin.size()});
             d["time_steps"] = s.steps;
             d["h0"] = s.wind.h0;
             d["ground_height"] = s.wind.ground_height;
@@ -266,7 +266,7 @@ NB_MODULE(_core, m) {
                              const In1<double>& torque, const In1<double>& floor_history,
                              const In1<int32_t>& image_x, const In1<int64_t>& nl_start,
                              const In1<int32_t>& nl_index, const In1<double>& nl_history,
-                             const In1<double>& nl_ref_pos, double nl_skin, int64_t steps,
+                             const In1<double>& nl_ref_pos, const In1<double>& nl_half_skin, int64_t steps,
                              double h0, double ground_height) {
             const size_t n3 = 3 * (size_t)s.n;
             assign(s.pos, pos, n3, "pos");
@@ -283,7 +283,9 @@ NB_MODULE(_core, m) {
             s.neighbors.set_history_rows(rows.data());
             assign(s.neighbors.ref_pos, nl_ref_pos, n3, "nl_ref_pos");
             s.neighbors.moved_bound = INFINITY;  // unknown: measure displacements
-            s.neighbors.skin = nl_skin;
+            std::vector<double> h;
+            assign(h, nl_half_skin, (size_t)s.n, "nl_half_skin");
+            s.neighbors.set_half_skin(s.n, h.data(), s.frozen.data());
             s.steps = steps;
             s.time = steps * s.params.dt;
             s.wind.h0 = h0;

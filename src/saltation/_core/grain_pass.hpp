@@ -60,9 +60,10 @@ struct KickDriftArgs {
     const uint8_t* frozen;
     int32_t* image_x;
     const double *ref_x, *ref_y, *ref_z;  // positions at the last list build, or null
+    const double* half_skin;              // of each grain at the last list build (m)
     double half_dt, dt, lx, ly, lz;
     bool top_wall;
-    bool exact;  // return the largest squared displacement from ref, else the largest squared speed
+    bool exact;  // return the largest excess (System::excess), else the largest squared speed
     bool kick;   // false: the last force pass did this kick (GrainPassArgs::kick_next)
 };
 

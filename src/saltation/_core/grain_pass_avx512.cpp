@@ -295,8 +295,10 @@ double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
             const __m512d dx = min_image8(_mm512_sub_pd(x, _mm512_maskz_loadu_pd(in, a.ref_x + i)), a.lx);
             const __m512d dy = min_image8(_mm512_sub_pd(y, _mm512_maskz_loadu_pd(in, a.ref_y + i)), a.ly);
             const __m512d dz = _mm512_sub_pd(z, _mm512_maskz_loadu_pd(in, a.ref_z + i));
-            q = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
-                              _mm512_mul_pd(dz, dz));
+            const __m512d hs = _mm512_maskz_loadu_pd(in, a.half_skin + i);
+            q = _mm512_sub_pd(_mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                                            _mm512_mul_pd(dz, dz)),
+                              _mm512_mul_pd(hs, hs));
         } else {
             continue;
         }

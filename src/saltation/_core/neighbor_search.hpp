@@ -6,19 +6,19 @@
 
 namespace saltation {
 
-// The grains in bucket order (neighbors.cpp): positions and radii (m), cell
-// ids, grain indices and frozen flags per slot; the box and the skin (m).
+// The grains in bucket order (neighbors.cpp): positions and reaches (radius
+// plus half skin, m), cell ids, grain indices and frozen flags per slot; the box.
 struct CandidateArgs {
-    const double *x, *y, *z, *r;
+    const double *x, *y, *z, *reach;
     const int64_t* cell;
     const int32_t* item;
     const uint8_t* frozen;
-    double lx, ly, skin;
+    double lx, ly;
 };
 
 // Writes to out, in slot order, the grain of every slot s in the ranges
 // [begin[c], end[c]) of the cells target[c] (c < cells) that lies in cell
-// target[c], is within r_i + r_j + skin of the grain in slot si and is, for
+// target[c], is within reach_i + reach_j of the grain in slot si and is, for
 // the half list, a mobile j > i or any frozen j. Returns how many.
 #ifdef SALTATION_AVX512_KERNEL
 int64_t find_candidates_avx512(const CandidateArgs& a, int si, const int64_t* target,

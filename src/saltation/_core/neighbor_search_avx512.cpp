@@ -15,7 +15,7 @@ int64_t find_candidates_avx512(const CandidateArgs& args, int si, const int64_t*
     const CandidateArgs a = args;
     const int i = a.item[si];
     const __m512d xi = _mm512_set1_pd(a.x[si]), yi = _mm512_set1_pd(a.y[si]), zi = _mm512_set1_pd(a.z[si]);
-    const __m512d ri = _mm512_set1_pd(a.r[si] + a.skin);
+    const __m512d ri = _mm512_set1_pd(a.reach[si]);
     const __m256i iv = _mm256_set1_epi32(i);
     int64_t kept = 0;
     for (int c = 0; c < cells; ++c) {
@@ -32,7 +32,7 @@ int64_t find_candidates_avx512(const CandidateArgs& args, int si, const int64_t*
             const __m512d dx = min_image8(_mm512_sub_pd(xi, _mm512_maskz_loadu_pd(in, a.x + s)), a.lx);
             const __m512d dy = min_image8(_mm512_sub_pd(yi, _mm512_maskz_loadu_pd(in, a.y + s)), a.ly);
             const __m512d dz = _mm512_sub_pd(zi, _mm512_maskz_loadu_pd(in, a.z + s));
-            const __m512d rc = _mm512_add_pd(ri, _mm512_maskz_loadu_pd(in, a.r + s));
+            const __m512d rc = _mm512_add_pd(ri, _mm512_maskz_loadu_pd(in, a.reach + s));
             const __m512d r2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
                                              _mm512_mul_pd(dz, dz));
             const __mmask8 keep = same_cell & wanted & _mm512_cmp_pd_mask(r2, _mm512_mul_pd(rc, rc), _CMP_LT_OQ);

@@ -39,15 +39,25 @@ struct Grid {
 
 }  // namespace
 
+void NeighborList::set_half_skin(int n, const double* h, const uint8_t* frozen) {
+    half_skin.resize(n);
+    min_half_skin = INFINITY;
+    for (int i = 0; i < n; ++i) {
+        half_skin[i] = frozen[i] ? 0.0 : h[i];
+        if (!frozen[i]) min_half_skin = std::min(min_half_skin, h[i]);
+    }
+}
+
 void NeighborList::build(int n, const double* pos, const double* radius, const uint8_t* frozen,
-                         const Box& box, double skin) {
+                         const Box& box, const double* h) {
     const double* x = pos;
     const double* y = pos + n;
     const double* z = pos + 2 * n;
+    set_half_skin(n, h, frozen);
 
-    double dmax = 0.0;
-    for (int i = 0; i < n; ++i) dmax = std::max(dmax, 2.0 * radius[i]);
-    const double cut = dmax + skin;
+    // The widest pair reaches 2 max(r + h).
+    double cut = 0.0;
+    for (int i = 0; i < n; ++i) cut = std::max(cut, 2.0 * (radius[i] + half_skin[i]));
     Grid g;
     g.nx = std::max(1, (int)std::floor(box.lx / cut));
     g.ny = std::max(1, (int)std::floor(box.ly / cut));
@@ -77,7 +87,8 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     for (int i = 0; i < n; ++i) bucket_start_[bucket_of_[i] + 1]++;
     for (uint64_t b = 0; b < buckets; ++b) bucket_start_[b + 1] += bucket_start_[b];
     // Grains in bucket order (stable in i), with packed copies of what the
-    // search reads, so that a cell's grains are contiguous in memory.
+    // search reads (the reach r + h in place of the radius), so that a cell's
+    // grains are contiguous in memory.
     sorted_pos_.resize(4 * (size_t)n);
     sorted_cell_.resize(n);
     sorted_frozen_.resize(n);
@@ -95,7 +106,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             px[s] = x[i];
             py[s] = y[i];
             pz[s] = z[i];
-            pr[s] = radius[i];
+            pr[s] = radius[i] + half_skin[i];
         }
     }
 
@@ -140,13 +151,13 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         }
     };
     // Append to out every candidate j of grain i (slot si in bucket order):
-    // within radius_i + radius_j + skin, in the cells around i, and (half
+    // within reach_i + reach_j, in the cells around i, and (half
     // list) mobile j > i or any frozen j. Branch-free: which candidates pass
     // is close to a coin toss (j > i half the time), so each slot's test is
     // computed whole and the cursor advances by its outcome.
     const bool vector = vector_grain_pass();
     const CandidateArgs ca{px, py, pz, pr, sorted_cell_.data(), bucket_items_.data(),
-                           sorted_frozen_.data(), box.lx, box.ly, skin};
+                           sorted_frozen_.data(), box.lx, box.ly};
     auto find_candidates = [&](int si, Stencil& st, std::vector<int32_t>& out) {
         const int i = bucket_items_[si];
         if (sorted_cell_[si] != st.cell) set_stencil(sorted_cell_[si], st);
@@ -160,7 +171,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
                                                      dst + kept));
             return;
         }
-        const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si] + skin;
+        const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si];
         for (int c = 0; c < st.count; ++c) {
             const int64_t target = st.target[c];
             for (int32_t s = st.begin[c]; s < st.end[c]; ++s) {
@@ -245,7 +256,6 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
 
     ref_pos.assign(pos, pos + 3 * (size_t)n);
     moved_bound = 0.0;
-    this->skin = skin;
     // The previous list and the sorted copies are only needed during a build.
     std::vector<double>().swap(sorted_pos_);
     std::vector<int64_t>().swap(sorted_cell_);
@@ -302,7 +312,8 @@ size_t NeighborList::memory_bytes() const {
     size_t buffers = 0;
     for (const auto& b : thread_buffer_) buffers += b.capacity() * sizeof(int32_t);
     return buffers + start.capacity() * sizeof(int64_t) + index.capacity() * sizeof(int32_t) +
-           (history.capacity() + pair_coef.capacity() + ref_pos.capacity()) * sizeof(double) +
+           (history.capacity() + pair_coef.capacity() + ref_pos.capacity() + half_skin.capacity()) *
+               sizeof(double) +
            owner.capacity() * sizeof(int32_t) + to_frozen.capacity() +
            cell_of_.capacity() * sizeof(int64_t) + bucket_of_.capacity() * sizeof(uint32_t) +
            (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +

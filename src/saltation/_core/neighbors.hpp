@@ -8,6 +8,13 @@
 // The list is "half": mobile grain i lists its mobile neighbours j > i and all
 // its frozen neighbours, so every pair is evaluated once. Frozen grains hold
 // no list, so frozen-frozen pairs never appear (SI §S1.2).
+//
+// The skin is per grain: the list holds every pair closer than
+// (r_i + h_i) + (r_j + h_j), h the grain's half skin, so it holds every
+// contact while each grain stands within its own h of where it was at the
+// build (an unlisted pair was more than h_i + h_j apart). A fast grain can
+// then get room without lengthening the lists of the bed at rest around it;
+// frozen grains never move and get h = 0.
 #pragma once
 #include <cmath>
 #include <cstddef>
@@ -48,8 +55,11 @@ public:
     AlignedVector<double> pair_coef;
     // Positions at the last build (SoA, 3N), for the skin criterion.
     AlignedVector<double> ref_pos;
+    // Half skin h of each grain at the last build (m), and the smallest h of
+    // a mobile grain (infinite if none).
+    AlignedVector<double> half_skin;
+    double min_half_skin = INFINITY;
     int64_t builds = 0;
-    double skin = 0.0;  // skin of the last build (m); valid while no grain moved > skin/2
     // An upper bound on how far any grain moved since the last build (m):
     // the sum over steps of dt max|v|, kept by System; infinite when unknown
     // (ref_pos set from outside).
@@ -77,9 +87,13 @@ public:
     std::vector<double> history_rows() const;
     void set_history_rows(const double* rows);
 
-    // Build from SoA positions pos (x block, y block, z block of n each).
+    // Build from SoA positions pos (x block, y block, z block of n each) with
+    // the half skins h (m, n values; see set_half_skin).
     void build(int n, const double* pos, const double* radius, const uint8_t* frozen,
-               const Box& box, double skin);
+               const Box& box, const double* h);
+    // Store the half skins h (m, n values) the list was built with; those of
+    // frozen grains are stored as 0.
+    void set_half_skin(int n, const double* h, const uint8_t* frozen);
 
     size_t memory_bytes() const;
 

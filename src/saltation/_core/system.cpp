@@ -140,28 +140,28 @@ void System::ensure_neighbors() {
     rebuild_if_moved(neighbors.ref_pos.size() == 3 * (size_t)n ? 0.0 : INFINITY);
 }
 
-void System::rebuild_if_moved(double max_disp2) {
-    const double s = 0.5 * neighbors.skin;
-    const Box box{params.lx, params.ly, params.lz};
-    if (max_disp2 > s * s) {
-        neighbors.build(n, pos.data(), radius.data(), frozen.data(), box, choose_skin());
+void System::rebuild_if_moved(double excess) {
+    if (excess > 0.0) {
+        const Box box{params.lx, params.ly, params.lz};
+        const std::vector<double> h = choose_half_skins();
+        neighbors.build(n, pos.data(), radius.data(), frozen.data(), box, h.data());
         fill_pair_coefficients();
     }
 }
 
-double System::choose_skin() const {
-    // A grain at the largest speed v_max crosses half the skin in about
-    // kStepsPerBuild steps; slower beds get a shorter list (fewer pairs that
-    // are not in contact). The rebuild criterion itself stays exact.
-    constexpr double kStepsPerBuild = 50.0;
-    double v2 = 0.0;
+std::vector<double> System::choose_half_skins() const {
+    // A grain at speed v crosses its half skin in about kStepsPerBuild steps;
+    // slower grains get a shorter reach, so a bed at rest keeps short lists
+    // beside the fast grains of saltation. The rebuild criterion stays exact.
+    constexpr double kStepsPerBuild = 100.0;
+    const double lo = 0.5 * params.skin_min, hi = 0.5 * params.skin;
+    std::vector<double> h(n);
     for (int i = 0; i < n; ++i) {
-        if (frozen[i]) continue;
-        v2 = std::max(v2, vel[i] * vel[i] + vel[n + i] * vel[n + i] +
-                              vel[2 * (size_t)n + i] * vel[2 * (size_t)n + i]);
+        const double v2 = vel[i] * vel[i] + vel[n + i] * vel[n + i] +
+                          vel[2 * (size_t)n + i] * vel[2 * (size_t)n + i];
+        h[i] = std::min(hi, std::max(lo, kStepsPerBuild * std::sqrt(v2) * params.dt));
     }
-    const double want = 2.0 * kStepsPerBuild * std::sqrt(v2) * params.dt;
-    return std::min(params.skin, std::max(params.skin_min, want));
+    return h;
 }
 
 void System::fill_pair_coefficients() {
@@ -238,8 +238,9 @@ double System::drift_range(int lo, int hi, bool exact) {
     double* z = y + n;
     double* vz = vel.data() + 2 * (size_t)n;
     const double lx = params.lx, ly = params.ly, lz = params.lz;
-    // exact: the largest squared displacement since the last list build
-    // (skin criterion); otherwise the largest squared speed, or infinity if
+    // exact: the largest excess d^2 - h^2 of a grain's squared displacement
+    // since the last list build over its squared half skin (the list is
+    // rebuilt if > 0); otherwise the largest squared speed, or infinity if
     // the top wall reflected a grain.
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
     double m = have_ref || !exact ? 0.0 : INFINITY;
@@ -265,19 +266,20 @@ double System::drift_range(int lo, int hi, bool exact) {
             if (!exact) m = INFINITY;
         }
         if (!exact) m = std::max(m, vel[i] * vel[i] + vel[n + i] * vel[n + i] + vz[i] * vz[i]);
-        else if (have_ref) m = std::max(m, displacement2(i));
+        else if (have_ref) m = std::max(m, excess(i));
     }
     return m;
 }
 
 double System::kick_and_drift(bool kicked) {
     const double h = 0.5 * params.dt;
-    // While the bound on the motion since the list build is well below half
-    // the skin, the drift only tracks the largest speed: no grain can have
-    // moved far enough to need a new list, and the displacements need not
-    // be measured. Past 0.9 of it (room for rounding) they are, every step,
-    // until the next build; the list is rebuilt on exactly the same steps.
-    const double limit = 0.45 * neighbors.skin;
+    // While the bound on the motion since the list build is well below the
+    // smallest half skin, the drift only tracks the largest speed: no grain
+    // can have moved far enough to need a new list, and the displacements
+    // need not be measured. Past 0.9 of it (room for rounding) they are,
+    // every step, until the next build; the list is rebuilt on exactly the
+    // same steps.
+    const double limit = 0.9 * neighbors.min_half_skin;
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
     const bool exact = !(neighbors.moved_bound < limit) || !have_ref;
     const double* ref = neighbors.ref_pos.data();
@@ -288,7 +290,8 @@ double System::kick_and_drift(bool kicked) {
                            torque.data(), torque.data() + n, torque.data() + 2 * (size_t)n,
                            inv_mass.data(), inv_inertia.data(), radius.data(), frozen.data(),
                            image_x.data(), have_ref ? ref : nullptr, have_ref ? ref + n : nullptr,
-                           have_ref ? ref + 2 * (size_t)n : nullptr, h, params.dt, params.lx,
+                           have_ref ? ref + 2 * (size_t)n : nullptr, neighbors.half_skin.data(),
+                           h, params.dt, params.lx,
                            params.ly, params.lz, params.top_wall, exact, !kicked};
     const bool vector = vector_grain_pass();
     double m = 0.0;
@@ -305,25 +308,26 @@ double System::kick_and_drift(bool kicked) {
     }
     if (exact) return m;
     neighbors.moved_bound += params.dt * std::sqrt(m);
-    return neighbors.moved_bound < limit ? 0.0 : largest_displacement2();
+    return neighbors.moved_bound < limit ? 0.0 : largest_excess();
 }
 
-double System::displacement2(int i) const {
+double System::excess(int i) const {
     const double* x = pos.data();
     const double* ref = neighbors.ref_pos.data();
     const size_t n2 = 2 * (size_t)n;
     const double dx = min_image(x[i] - ref[i], params.lx);
     const double dy = min_image(x[n + i] - ref[n + i], params.ly);
     const double dz = x[n2 + i] - ref[n2 + i];
-    return dx * dx + dy * dy + dz * dz;
+    const double h = neighbors.half_skin[i];
+    return dx * dx + dy * dy + dz * dz - h * h;
 }
 
-double System::largest_displacement2() const {
+double System::largest_excess() const {
     if (neighbors.ref_pos.size() != 3 * (size_t)n) return INFINITY;
     double m = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : m)
     for (int i = 0; i < n; ++i)
-        if (!frozen[i]) m = std::max(m, displacement2(i));
+        if (!frozen[i]) m = std::max(m, excess(i));
     return m;
 }
 

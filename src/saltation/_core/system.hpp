@@ -33,9 +33,10 @@ struct SystemParams {
     ContactParams contact;
     double gravity = 9.81;           // m/s^2, along -z
     double dt = 5e-7;                // s
-    // Verlet skin (m): each list build picks 2 x kStepsPerBuild x v_max dt,
-    // clamped to [skin_min, skin] (fast grains get room, a still bed gets a
-    // short list); skin_min = skin fixes it.
+    // Verlet skin (m), per grain (neighbors.hpp): each list build gives grain
+    // i the skin 2 x kStepsPerBuild x |v_i| dt, clamped to [skin_min, skin]
+    // (fast grains get room, grains at rest a short list); skin_min = skin
+    // fixes it.
     double skin = 4e-5;
     double skin_min = 4e-6;
     double viscous_damping = 0.0;    // 1/s, global -c m v (bed preparation only)
@@ -102,7 +103,7 @@ private:
     // next step's first half kick.
     void compute_forces(bool update_history, bool finish_step, bool kick_next);
     // First half kick (unless the last force pass did it: kicked) and drift;
-    // returns the largest squared displacement since the last list build.
+    // returns the largest excess (m^2, > 0: rebuild the list).
     double kick_and_drift(bool kicked);
     template <bool kWind>
     void sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next, double* hist,
@@ -112,11 +113,13 @@ private:
     static void track_hop_of(void* system, int i);
     void kick_range(double half_dt, int lo, int hi);
     double drift_range(int lo, int hi, bool exact);
-    double largest_displacement2() const;  // m^2, since the last list build
-    double displacement2(int i) const;     // m^2, grain i since the last list build
+    // Excess (m^2) of grain i: its squared displacement since the last list
+    // build less its squared half skin; the largest over mobile grains.
+    double excess(int i) const;
+    double largest_excess() const;
     void ensure_neighbors();
-    void rebuild_if_moved(double max_disp2);
-    double choose_skin() const;
+    void rebuild_if_moved(double excess);  // rebuild the list if excess > 0
+    std::vector<double> choose_half_skins() const;  // m, per grain
     void sample_scalars();
     void sample_profiles();
     void track_hop(int i);
