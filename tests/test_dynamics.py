@@ -231,6 +231,26 @@ def overlaps_per_grain(s):
     return touch.sum(axis=1) + (x[:, 2] < r)
 
 
+def listed_pairs_are_those_within_reach(s):
+    """The list of System s holds each pair within (r_i + h_i) + (r_j + h_j)
+    of the last build exactly once, and no other (frozen-frozen pairs never)."""
+    st, n = s.get_state(), s.n
+    x = st["nl_ref_pos"].reshape(3, n).T
+    reach = s.radii + st["nl_half_skin"]
+    d = x[:, None, :] - x[None, :, :]
+    for a, length in ((0, s.params.lx), (1, s.params.ly)):
+        d[..., a] -= length * np.round(d[..., a] / length)
+    frozen = s.frozen.astype(bool)
+    near = np.linalg.norm(d, axis=2) < reach[:, None] + reach[None, :]
+    near &= ~(frozen[:, None] & frozen[None, :])
+    np.fill_diagonal(near, False)
+    owner = np.repeat(np.arange(n), np.diff(st["nl_start"]))
+    pairs = np.sort(np.stack([owner, st["nl_index"]]), axis=0)
+    assert len(np.unique(pairs, axis=1).T) == len(pairs.T)  # each once
+    i, j = np.nonzero(np.triu(near))
+    assert np.array_equal(np.unique(pairs, axis=1), np.stack([i, j]))
+
+
 def test_adaptive_skin_finds_every_contact():
     """Each list build gives each grain the half skin 100 |v| dt within
     [skin_min, skin] / 2: in a fast gas most grains get the largest, in a
@@ -258,14 +278,17 @@ def test_adaptive_skin_finds_every_contact():
         assert np.array_equal(s.contacts, overlaps_per_grain(s))
 
 
-def test_each_grain_gets_the_skin_of_its_own_speed():
+@pytest.mark.parametrize("skin_dm", [0.2, 2.0])
+def test_each_grain_gets_the_skin_of_its_own_speed(skin_dm):
     """A bed of grains at rest with a few fast grains crossing it: the list
     keeps the slow grains' skin at the smallest, the fast grains get room,
     and every contact is found on every step as the fast grains hit the bed
-    (brute-force count)."""
+    (brute-force count). The fast grains are wide (neighbors.hpp): at a skin
+    of 2 d their search spans every column of the 8 d box."""
     rng = np.random.default_rng(11)
     L = 8 * D_M
     p = params(L, L, 8 * D_M, dt=DT)
+    p.skin = skin_dm * D_M
     p.skin_min = 0.01 * D_M
     pos, vel = random_gas(150, L, rng, speed=1e-4)
     fast = np.arange(0, 150, 15)
@@ -278,12 +301,16 @@ def test_each_grain_gets_the_skin_of_its_own_speed():
     assert np.allclose(h[slow], 0.5 * p.skin_min)
     speed = np.linalg.norm(s.velocities[fast], axis=1)
     assert np.allclose(h[fast], np.clip(100 * speed * DT, 0.5 * p.skin_min, 0.5 * p.skin), rtol=1e-3)
-    hits = 0
+    listed_pairs_are_those_within_reach(s)
+    hits, builds = 0, s.neighbor_builds
     for _ in range(400):
         s.advance(5)
         c = s.contacts
         assert np.array_equal(c, overlaps_per_grain(s))
         hits += int(c[fast].sum())
+        if s.neighbor_builds > builds:
+            listed_pairs_are_those_within_reach(s)
+        builds = s.neighbor_builds
     assert hits > 0
 
 
@@ -324,10 +351,18 @@ def test_list_rebuilt_exactly_when_a_grain_left_its_skin():
     assert rebuilt >= 5
 
 
-def test_box_too_narrow_for_the_largest_skin_is_refused():
-    """The skin may grow to run.skin_dm during a run, so the 3-cell minimum of
-    the cell grid is checked against it at construction, not at a later build."""
-    p = params(3.5 * D_M, 10 * D_M, 10 * D_M, dt=DT)  # 3 x (d + 0.2 d) = 3.6 d > 3.5 d
-    p.skin_min = 0.02 * D_M  # 3 x (d + 0.02 d) = 3.06 d would fit
+def test_box_too_narrow_for_the_cells_is_refused():
+    """The cells fit the pairs of grains with a half skin up to 0.05 d_max
+    (wider grains search more cells), and the grid needs 3 of them across x
+    and y. The skin may grow to run.skin_dm during a run, so this is checked
+    against it at construction, not at a later build; a wider skin does not
+    need a wider box."""
+    p = params(3.2 * D_M, 10 * D_M, 10 * D_M, dt=DT)  # 3 x (d + min(0.2 d, 0.1 d)) = 3.3 d > 3.2 d
+    p.skin_min = 0.02 * D_M
     with pytest.raises(ValueError, match="at least 3"):
         system(p, [[D_M, 5 * D_M, 5 * D_M]], [D_M])
+    p.skin = 0.05 * D_M  # 3 x 1.05 d = 3.15 d fits
+    system(p, [[D_M, 5 * D_M, 5 * D_M]], [D_M])
+    p = params(3.5 * D_M, 10 * D_M, 10 * D_M, dt=DT)
+    p.skin = 2.0 * D_M
+    system(p, [[D_M, 5 * D_M, 5 * D_M]], [D_M])

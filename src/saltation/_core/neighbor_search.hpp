@@ -6,20 +6,23 @@
 
 namespace saltation {
 
+// What a slot's kind flags say of its grain.
+constexpr uint8_t kSlotFrozen = 1, kSlotWide = 2;
+
 // The grains in bucket order (neighbors.cpp): positions and reaches (radius
-// plus half skin, m), cell ids, grain indices and frozen flags per slot; the box.
+// plus half skin, m), cell ids, grain indices and kind flags per slot; the box.
 struct CandidateArgs {
     const double *x, *y, *z, *reach;
     const int64_t* cell;
     const int32_t* item;
-    const uint8_t* frozen;
+    const uint8_t* kind;
     double lx, ly;
 };
 
 // Writes to out, in slot order, the grain of every slot s in the ranges
 // [begin[c], end[c]) of the cells target[c] (c < cells) that lies in cell
 // target[c], is within reach_i + reach_j of the grain in slot si and is, for
-// the half list, a mobile j > i or any frozen j. Returns how many.
+// the half list, a mobile j > i or any frozen j, and not wide. Returns how many.
 #ifdef SALTATION_AVX512_KERNEL
 int64_t find_candidates_avx512(const CandidateArgs& a, int si, const int64_t* target,
                                const int32_t* begin, const int32_t* end, int cells, int32_t* out);

@@ -25,10 +25,12 @@ int64_t find_candidates_avx512(const CandidateArgs& args, int si, const int64_t*
             const __mmask8 in = lanes_below(left >= 8 ? 8 : left);
             const __mmask8 same_cell = _mm512_mask_cmpeq_epi64_mask(in, _mm512_maskz_loadu_epi64(in, a.cell + s), cell);
             const __m256i j = _mm256_maskz_loadu_epi32(in, a.item + s);
-            const __m128i frozen8 = _mm_maskz_loadu_epi8(in, a.frozen + s);
-            // (half list) mobile j > i or any frozen j, never i itself
+            const __m128i kind = _mm_maskz_loadu_epi8(in, a.kind + s);
+            // (half list) mobile j > i or any frozen j, not wide, never i itself
             const __mmask8 wanted = _mm256_cmpneq_epi32_mask(j, iv) &
-                                    (_mm_test_epi8_mask(frozen8, frozen8) | _mm256_cmpgt_epi32_mask(j, iv));
+                                    _mm_testn_epi8_mask(kind, _mm_set1_epi8(kSlotWide)) &
+                                    (_mm_test_epi8_mask(kind, _mm_set1_epi8(kSlotFrozen)) |
+                                     _mm256_cmpgt_epi32_mask(j, iv));
             const __m512d dx = min_image8(_mm512_sub_pd(xi, _mm512_maskz_loadu_pd(in, a.x + s)), a.lx);
             const __m512d dy = min_image8(_mm512_sub_pd(yi, _mm512_maskz_loadu_pd(in, a.y + s)), a.ly);
             const __m512d dz = _mm512_sub_pd(zi, _mm512_maskz_loadu_pd(in, a.z + s));

@@ -55,15 +55,21 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     const double* z = pos + 2 * n;
     set_half_skin(n, h, frozen);
 
-    // The widest pair reaches 2 max(r + h).
+    // Cells fit the pairs of grains with h <= kWideHalfSkin d_max: each such
+    // pair is found in the 27 cells around its owner. The few wider grains
+    // (fast ones) search more cells and find all their own pairs, so that
+    // they do not widen every grain's search.
+    double dmax = 0.0;
+    for (int i = 0; i < n; ++i) dmax = std::max(dmax, 2.0 * radius[i]);
+    const double h_wide = kWideHalfSkin * dmax;
     double cut = 0.0;
-    for (int i = 0; i < n; ++i) cut = std::max(cut, 2.0 * (radius[i] + half_skin[i]));
+    for (int i = 0; i < n; ++i) cut = std::max(cut, 2.0 * (radius[i] + std::min(half_skin[i], h_wide)));
+    auto is_wide = [&](int i) { return half_skin[i] > h_wide; };
     Grid g;
     g.nx = std::max(1, (int)std::floor(box.lx / cut));
     g.ny = std::max(1, (int)std::floor(box.ly / cut));
     if (g.nx < 3 || g.ny < 3)
-        throw std::invalid_argument(
-            "box: Lx and Ly must each be at least 3 x (largest grain diameter + skin)");
+        throw std::invalid_argument(kNarrowBoxMessage);
     g.cx = box.lx / g.nx;
     g.cy = box.ly / g.ny;
     g.cz = cut;
@@ -91,7 +97,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     // grains are contiguous in memory.
     sorted_pos_.resize(4 * (size_t)n);
     sorted_cell_.resize(n);
-    sorted_frozen_.resize(n);
+    sorted_kind_.resize(n);
     double* px = sorted_pos_.data();
     double* py = px + n;
     double* pz = py + n;
@@ -102,7 +108,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             const int32_t s = fill[bucket_of_[i]]++;
             bucket_items_[s] = i;
             sorted_cell_[s] = cell_of_[i];
-            sorted_frozen_[s] = frozen[i];
+            sorted_kind_[s] = (frozen[i] ? kSlotFrozen : 0) | (is_wide(i) ? kSlotWide : 0);
             px[s] = x[i];
             py[s] = y[i];
             pz[s] = z[i];
@@ -150,14 +156,14 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             }
         }
     };
-    // Append to out every candidate j of grain i (slot si in bucket order):
-    // within reach_i + reach_j, in the cells around i, and (half
-    // list) mobile j > i or any frozen j. Branch-free: which candidates pass
-    // is close to a coin toss (j > i half the time), so each slot's test is
-    // computed whole and the cursor advances by its outcome.
+    // Append to out every candidate j of grain i (slot si in bucket order;
+    // not a wide grain): within reach_i + reach_j, in the cells around i, not
+    // wide, and (half list) mobile j > i or any frozen j. Branch-free: which
+    // candidates pass is close to a coin toss (j > i half the time), so each
+    // slot's test is computed whole and the cursor advances by its outcome.
     const bool vector = vector_grain_pass();
     const CandidateArgs ca{px, py, pz, pr, sorted_cell_.data(), bucket_items_.data(),
-                           sorted_frozen_.data(), box.lx, box.ly};
+                           sorted_kind_.data(), box.lx, box.ly};
     auto find_candidates = [&](int si, Stencil& st, std::vector<int32_t>& out) {
         const int i = bucket_items_[si];
         if (sorted_cell_[si] != st.cell) set_stencil(sorted_cell_[si], st);
@@ -176,11 +182,13 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             const int64_t target = st.target[c];
             for (int32_t s = st.begin[c]; s < st.end[c]; ++s) {
                 const int j = bucket_items_[s];
+                const uint8_t kind = sorted_kind_[s];
                 const double ddx = min_image(xi - px[s], box.lx);
                 const double ddy = min_image(yi - py[s], box.ly);
                 const double ddz = zi - pz[s];
                 const double rc = ri + pr[s];
-                const bool keep = (sorted_cell_[s] == target) & (j != i) & ((frozen[j] != 0) | (j > i)) &
+                const bool keep = (sorted_cell_[s] == target) & (j != i) & ((kind & kSlotWide) == 0) &
+                                  (((kind & kSlotFrozen) != 0) | (j > i)) &
                                   (ddx * ddx + ddy * ddy + ddz * ddz < rc * rc);
                 dst[kept] = j;
                 kept += keep;
@@ -189,6 +197,56 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         out.resize(kept);
     };
 
+    // The pairs of the wide grains, each found once, by the wider grain of
+    // the pair (of two as wide, the lower index), in the cells within twice
+    // its reach: as (owner, partner), the owner being the lower index, or the
+    // mobile grain against a frozen one, as in the half list. Sorted, so
+    // that the list does not depend on the thread count.
+    std::vector<std::pair<int32_t, int32_t>> wide_pairs;
+    auto columns = [](int c, int k, int count, std::vector<int>& out) {
+        out.clear();
+        if (2 * k + 1 >= count) {
+            for (int q = 0; q < count; ++q) out.push_back(q);
+        } else {
+            for (int q = c - k; q <= c + k; ++q) out.push_back((q % count + count) % count);
+        }
+    };
+    std::vector<int> jxs, jys;
+    for (int si = 0; si < n; ++si) {
+        if (!(sorted_kind_[si] & kSlotWide)) continue;
+        const int w = bucket_items_[si];
+        const double rw = pr[si];
+        const int k = (int)std::ceil(2.0 * rw / cut);
+        const int64_t id = sorted_cell_[si], iz = id / plane - 1;
+        const int iy = (int)((id - (iz + 1) * plane) / g.nx);
+        const int ix = (int)(id - (iz + 1) * plane - (int64_t)iy * g.nx);
+        columns(ix, k, g.nx, jxs);
+        columns(iy, k, g.ny, jys);
+        for (int64_t jz = std::max<int64_t>(-1, iz - k); jz <= iz + k; ++jz)
+            for (const int jy : jys)
+                for (const int jx : jxs) {
+                    const int64_t target = g.cell_id(jx, jy, jz);
+                    const uint32_t b = g.bucket(target);
+                    for (int32_t s = bucket_start_[b]; s < bucket_start_[b + 1]; ++s) {
+                        const int j = bucket_items_[s];
+                        if (sorted_cell_[s] != target || j == w) continue;
+                        if ((sorted_kind_[s] & kSlotWide) && !(pr[s] < rw || (pr[s] == rw && j > w)))
+                            continue;  // the other grain finds this pair
+                        const double ddx = min_image(px[si] - px[s], box.lx);
+                        const double ddy = min_image(py[si] - py[s], box.ly);
+                        const double ddz = pz[si] - pz[s];
+                        const double rc = rw + pr[s];
+                        if (ddx * ddx + ddy * ddy + ddz * ddz >= rc * rc) continue;
+                        if ((sorted_kind_[s] & kSlotFrozen) || w < j) wide_pairs.emplace_back(w, j);
+                        else wide_pairs.emplace_back(j, w);
+                    }
+                }
+    }
+    std::sort(wide_pairs.begin(), wide_pairs.end());
+    std::vector<int32_t> wide_start(n + 1, 0);  // wide_pairs of owner i: [wide_start[i], wide_start[i + 1])
+    for (const auto& pair : wide_pairs) wide_start[pair.first + 1]++;
+    for (int i = 0; i < n; ++i) wide_start[i + 1] += wide_start[i];
+
     // Keep the previous list to carry the tangential history over.
     old_start_.swap(start);
     old_index_.swap(index);
@@ -196,11 +254,24 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     // Grains are only ever appended, so indices below old_n keep their identity.
     const int old_n = old_start_.empty() ? 0 : std::min<int>(n, (int)old_start_.size() - 1);
     const int64_t e_old = (int64_t)old_index_.size();
+    int64_t e = 0;
+    // Entry k of owner i lists j, with the history of the pair if it was listed.
+    auto set_entry = [&](int i, int64_t k, int j) {
+        index[k] = j;
+        if (i >= old_n) return;
+        for (int64_t o = old_start_[i]; o < old_start_[i + 1]; ++o) {
+            if (old_index_[o] == j) {
+                for (int c = 0; c < 3; ++c) history[c * e + k] = old_history_[c * e_old + o];
+                return;
+            }
+        }
+    };
 
     // One search: each thread takes a contiguous range of the bucket order
     // (neighbouring grains share cells), buffers its candidates and counts
-    // them per grain; after the prefix sum it copies them into the CSR list
-    // and carries the history of pairs that were already listed.
+    // them per grain; after the prefix sum it copies them into the CSR list,
+    // each grain's wide pairs after them, and carries the history of pairs
+    // that were already listed.
     start.assign(n + 1, 0);
 #ifdef _OPENMP
     const int max_threads = omp_get_max_threads();
@@ -208,7 +279,6 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     const int max_threads = 1;
 #endif
     if ((int)thread_buffer_.size() < max_threads) thread_buffer_.resize(max_threads);
-    int64_t e = 0;
 #pragma omp parallel
     {
 #ifdef _OPENMP
@@ -222,7 +292,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         Stencil stencil;
         for (int si = lo; si < hi; ++si) {
             const int i = bucket_items_[si];
-            if (frozen[i]) continue;
+            if (sorted_kind_[si]) continue;  // frozen: no list; wide: its pairs are in wide_pairs
             const size_t before = buf.size();
             find_candidates(si, stencil, buf);
             start[i + 1] = (int64_t)(buf.size() - before);
@@ -230,7 +300,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
 #pragma omp barrier
 #pragma omp single
         {
-            for (int i = 0; i < n; ++i) start[i + 1] += start[i];
+            for (int i = 0; i < n; ++i) start[i + 1] += start[i] + (wide_start[i + 1] - wide_start[i]);
             e = start[n];
             index.resize(e);
             history.assign(3 * e, 0.0);
@@ -239,18 +309,10 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         for (int si = lo; si < hi; ++si) {
             const int i = bucket_items_[si];
             if (frozen[i]) continue;
-            for (int64_t k = start[i]; k < start[i + 1]; ++k) {
-                const int j = buf[p++];
-                index[k] = j;
-                if (i >= old_n) continue;
-                for (int64_t o = old_start_[i]; o < old_start_[i + 1]; ++o) {
-                    if (old_index_[o] == j) {
-                        for (int c = 0; c < 3; ++c)
-                            history[c * e + k] = old_history_[c * e_old + o];
-                        break;
-                    }
-                }
-            }
+            const int64_t wide_first = start[i + 1] - (wide_start[i + 1] - wide_start[i]);
+            for (int64_t k = start[i]; k < wide_first; ++k) set_entry(i, k, buf[p++]);
+            for (int64_t k = wide_first; k < start[i + 1]; ++k)
+                set_entry(i, k, wide_pairs[wide_start[i] + (k - wide_first)].second);
         }
     }
 
@@ -259,7 +321,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     // The previous list and the sorted copies are only needed during a build.
     std::vector<double>().swap(sorted_pos_);
     std::vector<int64_t>().swap(sorted_cell_);
-    std::vector<uint8_t>().swap(sorted_frozen_);
+    std::vector<uint8_t>().swap(sorted_kind_);
     AlignedVector<int64_t>().swap(old_start_);
     AlignedVector<int32_t>().swap(old_index_);
     AlignedVector<double>().swap(old_history_);
@@ -318,7 +380,7 @@ size_t NeighborList::memory_bytes() const {
            cell_of_.capacity() * sizeof(int64_t) + bucket_of_.capacity() * sizeof(uint32_t) +
            (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +
            sorted_pos_.capacity() * sizeof(double) + sorted_cell_.capacity() * sizeof(int64_t) +
-           sorted_frozen_.capacity() +
+           sorted_kind_.capacity() +
            old_start_.capacity() * sizeof(int64_t) + old_index_.capacity() * sizeof(int32_t) +
            old_history_.capacity() * sizeof(double);
 }

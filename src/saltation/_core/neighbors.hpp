@@ -26,6 +26,12 @@
 
 namespace saltation {
 
+// The cell grid needs 3 cells across x and y (System checks it at
+// construction against the largest skin, NeighborList::build at each build).
+inline constexpr const char* kNarrowBoxMessage =
+    "box: Lx and Ly must each be at least 3 x (largest grain diameter + min(skin, 0.1 x that "
+    "diameter))";
+
 struct Box {
     double lx, ly, lz;  // m; periodic in x and y
 };
@@ -72,6 +78,9 @@ public:
     // count, so neither do the force totals; it also bounds the threads the
     // pair kernel can use.
     static constexpr int kPartitions = 4;
+    // A grain is wide when its half skin exceeds this fraction of the
+    // largest diameter: the cells fit the pairs of the others (build()).
+    static constexpr double kWideHalfSkin = 0.05;
     struct Partition {
         int64_t k0 = 0, k1 = 0;
         int lo = 0, hi = 0;
@@ -105,7 +114,7 @@ private:
     std::vector<int32_t> bucket_start_, bucket_items_;  // bucket_items_: grains in bucket order
     std::vector<double> sorted_pos_;                     // x, y, z, radius blocks in bucket order
     std::vector<int64_t> sorted_cell_;                   // cell id in bucket order
-    std::vector<uint8_t> sorted_frozen_;                 // frozen flag in bucket order
+    std::vector<uint8_t> sorted_kind_;                   // kFrozen | kWide flags in bucket order
     std::vector<std::vector<int32_t>> thread_buffer_;    // candidates found by each thread
     AlignedVector<int64_t> old_start_;
     AlignedVector<int32_t> old_index_;

@@ -83,9 +83,8 @@ void System::validate() const {
     // build may choose (NeighborList::build checks the same at each build).
     double dmax = 0.0;
     for (double r : radius) dmax = std::max(dmax, 2.0 * r);
-    const double cut = dmax + params.skin;
-    require(params.lx >= 3.0 * cut && params.ly >= 3.0 * cut,
-            "box: Lx and Ly must each be at least 3 x (largest grain diameter + skin)");
+    const double cut = dmax + std::min(params.skin, 2.0 * NeighborList::kWideHalfSkin * dmax);
+    require(params.lx >= 3.0 * cut && params.ly >= 3.0 * cut, kNarrowBoxMessage);
     require(params.measure.sample_period >= 1 && params.measure.profile_period >= 1,
             "measure periods must be >= 1");
     require(params.measure.profile_dz > 0, "measure.profile_dz must be > 0");
