@@ -252,7 +252,7 @@ def listed_pairs_are_those_within_reach(s):
 
 
 def test_adaptive_skin_finds_every_contact():
-    """Each list build gives each grain the half skin 100 |v| dt within
+    """Each list build gives each grain the half skin 400 |v| dt within
     [skin_min, skin] / 2: in a fast gas most grains get the largest, in a
     nearly still one all get the smallest. Either way the list holds every
     overlapping pair (contacts equal a brute-force count)."""
@@ -266,13 +266,15 @@ def test_adaptive_skin_finds_every_contact():
     h = s.get_state()["nl_half_skin"]
     assert h.max() == pytest.approx(0.5 * p.skin)
     assert h.min() >= 0.5 * p.skin_min
-    assert np.mean(h == h.max()) > 0.5  # 100 dt at 1 m/s is 0.6 d: past the cap
+    assert np.mean(h == h.max()) > 0.5  # 400 dt at 1 m/s is 2.4 d: past the cap
     assert np.array_equal(s.contacts, overlaps_per_grain(s))
     assert s.contacts.sum() > 0
-    s.set_velocities(rng.normal(0, 1e-4, (150, 3)))
+    s.set_velocities(rng.normal(0, 1e-5, (150, 3)))
+    free = s.contacts == 0  # no force: still nearly still at the next build
     s.set_positions(s.positions)  # invalidates the list: the next step rebuilds it
     s.advance(1)
-    assert np.allclose(s.get_state()["nl_half_skin"], 0.5 * p.skin_min)
+    assert free.mean() > 0.5
+    assert np.allclose(s.get_state()["nl_half_skin"][free], 0.5 * p.skin_min)
     for _ in range(5):  # grains in contact speed up: later builds pick larger skins
         s.advance(200)
         assert np.array_equal(s.contacts, overlaps_per_grain(s))
@@ -300,7 +302,7 @@ def test_each_grain_gets_the_skin_of_its_own_speed(skin_dm):
     slow = np.setdiff1d(np.arange(150), fast)
     assert np.allclose(h[slow], 0.5 * p.skin_min)
     speed = np.linalg.norm(s.velocities[fast], axis=1)
-    assert np.allclose(h[fast], np.clip(100 * speed * DT, 0.5 * p.skin_min, 0.5 * p.skin), rtol=1e-3)
+    assert np.allclose(h[fast], np.clip(400 * speed * DT, 0.5 * p.skin_min, 0.5 * p.skin), rtol=1e-3)
     listed_pairs_are_those_within_reach(s)
     hits, builds = 0, s.neighbor_builds
     for _ in range(400):

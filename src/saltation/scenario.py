@@ -160,12 +160,12 @@ class Run(_Model):
     duration: float = Field(10.0, gt=0, description="simulated time (s)")
     dt: Optional[float] = Field(None, gt=0, description="s; default t_c/30 of the lightest pair")
     output_interval: float = Field(0.01, gt=0, description="s between time-series points")
-    skin_dm: float = Field(0.4, gt=0, description=(
-        "largest Verlet skin (d_m); 0.4 is the fastest on a saltating bed "
-        "(docs/benchmarks/README.md)"))
+    skin_dm: float = Field(2.0, gt=0, description=(
+        "largest Verlet skin (d_m), that of the fastest grains; 2 is within 2 % "
+        "of the fastest on a saltating bed (docs/benchmarks/README.md)"))
     skin_min_dm: float = Field(0.005, gt=0, description=(
         "smallest Verlet skin (d_m): each list build gives each grain the skin "
-        "200 |v| dt within [skin_min_dm, skin_dm]; equal values fix the skin; "
+        "800 |v| dt within [skin_min_dm, skin_dm]; equal values fix the skin; "
         "0.005 is the fastest on a bed at rest (docs/benchmarks/README.md)"))
     threads: Optional[int] = Field(None, ge=1)
     sample_period: int = Field(10, ge=1, description="steps between scalar samples")

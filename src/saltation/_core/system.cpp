@@ -152,7 +152,9 @@ std::vector<double> System::choose_half_skins() const {
     // A grain at speed v crosses its half skin in about kStepsPerBuild steps;
     // slower grains get a shorter reach, so a bed at rest keeps short lists
     // beside the fast grains of saltation. The rebuild criterion stays exact.
-    constexpr double kStepsPerBuild = 100.0;
+    // 400 was the fastest of 50-800 on a saltating bed (docs/benchmarks/README.md):
+    // builds come about every 180 steps, as accelerating grains leave their skins.
+    constexpr double kStepsPerBuild = 400.0;
     const double lo = 0.5 * params.skin_min, hi = 0.5 * params.skin;
     std::vector<double> h(n);
     for (int i = 0; i < n; ++i) {
