@@ -11,8 +11,9 @@ along x, then 2 000 steps to relax the seams).
   fixed (the e = 0.9 value for the mean pair), like for like with LAMMPS
   pair gran/hooke/history + fix wall/gran, 1 and 2 MPI ranks split along x.
   LAMMPS runs twice: with the skin LAMMPS_SKIN_DM = 0.2 d_m, and with the
-  skin saltation's adaptive policy chose on that bed (same list cutoff, so
-  the same pairs are examined). "restitution": saltation's default damping.
+  skin most of saltation's grains have on that bed (the median of its
+  per-grain skins, run.skin_min_dm at rest: the same list cutoff, so the
+  same pairs are examined). "restitution": saltation's default damping.
 - W2, saltation in progress at u* = 0.4 m/s: the small bed under the wind
   with feedback, 10 grains injected, --saltation-time seconds simulated; the
   big bed is that state tiled 10 times (the box is periodic in x, so the
@@ -53,7 +54,7 @@ BIG = Scenario(box=Box(lx_dm=200, ly_dm=8, lz_dm=1000), bed=Bed(n_grains=30000))
 TILES = 10
 USTAR = 0.4
 # LAMMPS's skin (d_m), as in every run since session 1; on the bed at rest it
-# also runs with the skin saltation chose (see the docstring).
+# also runs with the median of saltation's per-grain skins (see the docstring).
 LAMMPS_SKIN_DM = 0.2
 
 
@@ -161,7 +162,8 @@ def main():
                 prm.wind.feedback = fb
                 s = system_from_state(prm, st, rho)
                 ours = time_ours(s, a.steps)
-                skin = 2 * float(s.get_state()["nl_half_skin"].max())  # the largest
+                h = s.get_state()["nl_half_skin"][s.frozen == 0]
+                skin = (2 * float(np.median(h)), 2 * float(h.max()))  # typical, largest
                 peers = []
                 if a.lammps_python and "lammps-damping" in name:
                     drag = None
@@ -169,7 +171,7 @@ def main():
                         w = prm.wind
                         drag = {"ustar": w.ustar, "kappa": w.kappa, "z0": w.z0, "h0": s.h0,
                                 "rho_f": w.rho_f, "mu_f": w.mu_f}
-                    skins = [LAMMPS_SKIN_DM * sc.d_m] + ([skin] if not wind else [])
+                    skins = [LAMMPS_SKIN_DM * sc.d_m] + ([skin[0]] if not wind else [])
                     for k, sk in enumerate(skins):
                         data, pfile = lammps_peer.write_inputs(
                             tmp, f"{label}-{name[:2]}-{k}", st["pos"], st["radii"], rho,
@@ -180,13 +182,14 @@ def main():
 
     d_m = SMALL.d_m
     lines = ["| grains | work | threads (ranks) | saltation s/particle-step | steps/s | core B/grain "
-             "| saltation skin (d_m) | LAMMPS s/particle-step (skin d_m) | LAMMPS / saltation |",
+             "| saltation skin, median / largest (d_m) | LAMMPS s/particle-step (skin d_m) "
+             "| LAMMPS / saltation |",
              "|---|---|---|---|---|---|---|---|---|"]
     for label, n_g, name, th, ours, mem, skin, peers in rows:
         pe = "; ".join(f"{t:.3g} ({sk / d_m:.2g})" for sk, t in peers) or "–"
         ra = "; ".join(f"{t / ours:.2f}" for _, t in peers) or "–"
         lines.append(f"| {label} ({n_g}) | {name} | {th} | {ours:.3g} | {1 / (ours * n_g):.0f} | {mem:.0f} "
-                     f"| {skin / d_m:.2g} | {pe} | {ra} |")
+                     f"| {skin[0] / d_m:.2g} / {skin[1] / d_m:.2g} | {pe} | {ra} |")
     paper_steps = 15.0 / dt
     best = min(o for lab, _, nm, th, o, *_ in rows if lab == "30000" and nm == "W2 feedback")
     lines.append("")
