@@ -7,6 +7,7 @@ import pytest
 from scipy.optimize import brentq
 
 from conftest import D_M, RHO_P, mass_of, params, system
+from saltation import _core
 
 RHO_F, MU_F, KAPPA = 1.225, 1.8702e-5, 0.4
 
@@ -103,3 +104,57 @@ def test_prescribed_tau_p_integrates_exactly():
     # tau_p above rho_f u*^2 stops the wind (u_tau = 0)
     s.set_tau_p(np.full_like(s.wind_nodes_tau_p, 2 * tau))
     assert np.all(s.wind_velocity(z) == 0.0)
+
+
+def blown_grains(threads):
+    """20 grains falling through the wind onto the floor, feedback every step."""
+    _core.set_num_threads(threads)
+    rng = np.random.default_rng(3)
+    pos = np.column_stack([rng.uniform(0, 10 * D_M, 20), rng.uniform(0, 10 * D_M, 20),
+                           rng.uniform(2 * D_M, 12 * D_M, 20)])
+    return system(wind_params(), pos, np.full(20, D_M))
+
+
+def test_profile_above_the_grains_continues_the_integral():
+    """The core stores u only up to a few cells above the grains and
+    continues the integral above on demand (Wind::node_u): the speed read
+    there at a node equals the stored node of the completed profile to the
+    bit, and the whole profile is Eqs 3-4 integrated over tau_p."""
+    s = blown_grains(1)
+    s.advance(3000)
+    tau_p = s.wind_nodes_tau_p
+    assert np.any(tau_p > 0) and np.all(tau_p[40:] == 0)  # the grains' drag, low down
+    p = s.params.wind
+    nodes = s.h0 + np.arange(len(tau_p)) * p.dz
+    u_read = s.wind_velocity(nodes[:-1])  # before anything completes the stored profile
+    u = s.wind_nodes_u
+    assert np.array_equal(u_read, u[:-1])
+    tau = p.rho_f * p.ustar**2
+    tp = 0.5 * (tau_p[:-1] + tau_p[1:])
+    log_ratio = np.log((nodes[1:] - s.h0 + p.z0) / (nodes[:-1] - s.h0 + p.z0))
+    ref = np.concatenate([[0.0], np.cumsum(p.ustar * np.sqrt(np.maximum(0, 1 - tp / tau)) / p.kappa
+                                           * log_ratio)])
+    np.testing.assert_allclose(u, ref, rtol=1e-12)
+
+
+def test_drag_histograms_follow_the_thread_count():
+    """Each thread bins the drag of its grains into a histogram of its own.
+    A run that goes on with fewer threads than it had must not keep adding
+    the histogram of the thread that stopped (nor write past the
+    histograms with more): it goes on as the same state loaded afresh."""
+    s = blown_grains(2)
+    s.advance(500)
+    st, tau_p = s.get_state(), s.wind_nodes_tau_p
+    for threads in (1, 2):
+        _core.set_num_threads(threads)
+        s.advance(500)
+        fresh = blown_grains(threads)
+        fresh.set_state(*(st[k] for k in ("pos", "vel", "omega", "force", "torque", "floor_history",
+                                          "image_x", "nl_start", "nl_index", "nl_history",
+                                          "nl_ref_pos", "nl_half_skin", "time_steps", "h0",
+                                          "ground_height")))
+        fresh.set_tau_p(tau_p)
+        fresh.advance(500)
+        assert np.array_equal(s.positions, fresh.positions)
+        assert np.array_equal(s.wind_nodes_tau_p, fresh.wind_nodes_tau_p)
+        st, tau_p = s.get_state(), s.wind_nodes_tau_p

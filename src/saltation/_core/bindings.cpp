@@ -203,15 +203,15 @@ NB_MODULE(_core, m) {
             for (size_t k = 0; k < u.size(); ++k) u[k] = s.wind.velocity(z.data()[k]);
             return new_array(u.data(), {u.size()});
         }, "z"_a, "Wind speed u(z) (m/s) of the current profile.")
-        .def_prop_ro("wind_nodes_u", [](const System& s) {
+        .def_prop_ro("wind_nodes_u", [](System& s) {
+            s.wind.complete_profile();
             return new_array(s.wind.u_node.data(), {s.wind.u_node.size()}); })
         .def_prop_ro("wind_nodes_tau_p", [](const System& s) {
             return new_array(s.wind.tau_p_node.data(), {s.wind.tau_p_node.size()}); })
         .def("set_tau_p", [](System& s, const In1<double>& tau) {
             if (tau.shape(0) != s.wind.tau_p_node.size())
                 throw std::invalid_argument("tau_p must have one value per wind grid node");
-            s.wind.tau_p_node.assign(tau.data(), tau.data() + tau.shape(0));
-            s.wind.integrate_profile();
+            s.wind.set_tau_p(tau.data());
         }, "tau_p"_a, "Prescribe tau_p at the grid nodes (Pa) and integrate Eqs 3-4.")
         .def_prop_ro("last_drag_x", [](const System& s) { return s.last_drag_x; })
         .def_prop_ro("last_ground_x", [](const System& s) { return s.last_ground_x; })

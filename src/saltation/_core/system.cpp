@@ -23,6 +23,13 @@ inline int thread_id() {
     return 0;
 #endif
 }
+inline int max_threads() {  // of the next parallel region
+#ifdef _OPENMP
+    return omp_get_max_threads();
+#else
+    return 1;
+#endif
+}
 inline int num_threads() {
 #ifdef _OPENMP
     return omp_get_num_threads();
@@ -350,20 +357,23 @@ __attribute__((noinline)) ContactForce System::floor_contact(int i, double overl
     return cf;
 }
 
-void System::prepare_drag(int lo, int hi, bool cells) {
+int System::prepare_drag(int lo, int hi, bool cells) {
     // Eq. 1 for grains [lo, hi): v_x - u(z), then the drag factors in one
     // vectorised loop; with cells, the wind cell of each grain (-1 below h0)
     // for the drag histogram of the feedback.
     const double* z = pos.data() + 2 * (size_t)n;
     const double* vx = vel.data();
+    int top = -1;
     for (int i = lo; i < hi; ++i) {
         const int c = wind.cell_of(z[i]);
         drag_rx_[i] = vx[i] - wind.velocity_in(z[i], c);
         if (cells) drag_cell_[i] = c;
+        top = std::max(top, c);
     }
     drag_factors({drag_a_.data(), drag_k_.data(), drag_rx_.data(), vx + n, vx + 2 * (size_t)n,
                   drag_fac_.data()},
                  lo, hi);
+    return top;
 }
 
 // Phase 2 of a force pass for grains [lo, hi): each grain's own forces
@@ -391,7 +401,6 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
     const bool floor = params.floor;
     double* rows[NeighborList::kPartitions];
     for (int p = 0; p < NeighborList::kPartitions; ++p) rows[p] = partition_rows(p);
-    if constexpr (kWind) prepare_drag(lo, hi, hist != nullptr);
     // The drag and the ground's x-force in 8 partial sums each, grain i in
     // sum (i - lo) % 8, added up in order at the end: the order of the
     // 8-wide pass (grain_pass.hpp), which gives the same totals to the bit.
@@ -529,6 +538,7 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
     const int fb = params.wind.feedback_period;
     const bool bin_drag = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
     double drag_sum = 0.0, ground_sum = 0.0;
+    if (bin_drag) wind.set_histogram_threads(max_threads());
     if (finish_step) {
         ++steps;
         time = steps * params.dt;
@@ -604,12 +614,15 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
             wait_until_equal(&partition_done_[p], pass);
         }
         double* hist = nullptr;
-        if (bin_drag) {
+        if (bin_drag) {  // zero this thread's histogram (above its last top, it is)
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
-            std::fill(hist, hist + hist_cells, 0.0);
+            std::fill(hist, hist + wind.hist_top[tid] + 1, 0.0);
+        }
+        if (wind_on) {
+            const int top = prepare_drag(lo, hi, hist != nullptr);
+            if (hist) wind.hist_top[tid] = top;
         }
         if (vector_grains) {
-            if (wind_on) prepare_drag(lo, hi, hist != nullptr);
             sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum);
         } else if (wind_on) {
             sum_forces<true>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
@@ -723,6 +736,7 @@ void System::sample_profiles() {
         acc.momentum_x[b] += mass[i] * vx[i];
     }
     if (params.wind.enabled) {
+        wind.complete_profile();  // u at every height, not only near the grains
         for (int b = 0; b < bins; ++b) {
             const double zc = (b + 0.5) * dzb;
             acc.wind_u[b] += wind.velocity(zc);

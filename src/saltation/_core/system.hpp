@@ -128,7 +128,7 @@ private:
     // Per grain, wind on only: v_x - u(z) and the drag factor of the last force pass.
     AlignedVector<double> drag_rx_, drag_fac_;
     AlignedVector<int32_t> drag_cell_;  // wind cell of each grain (-1 below h0), feedback steps
-    void prepare_drag(int lo, int hi, bool cells);
+    int prepare_drag(int lo, int hi, bool cells);  // the highest cell of a grain (-1: none)
     // Pair kernel sums (pair_kernel.hpp): kRowWidth doubles for each grain
     // [lo, hi) of each of the list's partitions, 64-byte aligned, partition p
     // from row row_offset_[p] on. All zero between force passes: the

@@ -3,9 +3,6 @@
 #include <algorithm>
 #include <stdexcept>
 
-#ifdef _OPENMP
-#include <omp.h>
-#endif
 
 namespace saltation {
 
@@ -29,38 +26,66 @@ void Wind::configure(const WindParams& params, double lx, double ly, double lz) 
     tau_p_node.assign(k + 1, 0.0);
     log_ratio.resize(k);
     for (int c = 0; c < k; ++c) log_ratio[c] = std::log(((c + 1) * p.dz + p.z0) / (c * p.dz + p.z0));
-#ifdef _OPENMP
-    hist_threads = omp_get_max_threads();
-#else
-    hist_threads = 1;
-#endif
-    drag_hist.assign((size_t)hist_threads * k, 0.0);
+    hist_threads = 0;
+    set_histogram_threads(1);
+    u_tau_top_ = k - 1;
     reset_profile();
+}
+
+void Wind::set_histogram_threads(int threads) {
+    if (threads == hist_threads) return;
+    hist_threads = threads;
+    drag_hist.assign((size_t)threads * cells(), 0.0);
+    hist_top.assign(threads, -1);
 }
 
 void Wind::reset_profile() {
     std::fill(tau_p_node.begin(), tau_p_node.end(), 0.0);
+    tau_top_ = -1;
     integrate_profile();
+}
+
+void Wind::set_tau_p(const double* tau) {
+    std::copy(tau, tau + tau_p_node.size(), tau_p_node.begin());
+    find_tau_top();
+    integrate_profile();
+}
+
+void Wind::find_tau_top() {
+    tau_top_ = (int)tau_p_node.size() - 1;
+    while (tau_top_ >= 0 && tau_p_node[tau_top_] == 0.0) --tau_top_;
 }
 
 void Wind::reduce_drag_histogram(double weight) {
     const int k = cells();
     // Cumulative sum from the top: grains in cells >= k lie above node k.
+    // Above the highest binned cell and the highest nonzero tau_p, every
+    // term is zero and tau_p stays zero: the sum starts below them.
+    int top = tau_top_;
+    for (const int t : hist_top) top = std::max(top, t);
     double acc = 0.0;
     tau_p_node[k] = 0.0;
-    for (int c = k - 1; c >= 0; --c) {
+    tau_top_ = -1;
+    for (int c = std::min(top, k - 1); c >= 0; --c) {
         double s = 0.0;
         for (int t = 0; t < hist_threads; ++t) s += drag_hist[(size_t)t * k + c];
         acc += s;
         tau_p_node[c] += weight * (acc / area - tau_p_node[c]);  // Eq. 4, relaxed
+        if (tau_top_ < 0 && tau_p_node[c] != 0.0) tau_top_ = c;
     }
 }
 
 void Wind::integrate_profile() {
     const int k = cells();
     const double tau = p.rho_f * p.ustar * p.ustar;
+    free_slope_ = (tau > 0.0 ? p.ustar : 0.0) / p.kappa;
+    // Cells up to the highest nonzero tau_p and a margin above the highest
+    // grain; and those whose u_tau may still hold an earlier tau_p.
+    int grain_top = -1;
+    for (const int t : hist_top) grain_top = std::max(grain_top, t);
+    const int last = std::min(k - 1, std::max({tau_top_, grain_top + kStoredMargin, u_tau_top_}));
     u_node[0] = 0.0;
-    for (int c = 0; c < k; ++c) {
+    for (int c = 0; c <= last; ++c) {
         // Eq. 3: u_tau = u* sqrt(max(0, 1 - tau_p / (rho_f u*^2))).
         double ut = 0.0;
         if (tau > 0.0) {
@@ -71,6 +96,14 @@ void Wind::integrate_profile() {
         // du/dz = u_tau / (kappa (z - h0 + z0)), exact within the cell.
         u_node[c + 1] = u_node[c] + ut / p.kappa * log_ratio[c];
     }
+    stored_nodes_ = last + 2;
+    u_tau_top_ = tau_top_;  // above the node tau_top_, tp = 0 and u_tau is u* (or 0)
+}
+
+void Wind::complete_profile() {
+    for (int c = stored_nodes_ - 1; c < cells(); ++c)  // as node_u continues it
+        u_node[c + 1] = u_node[c] + free_slope_ * log_ratio[c];
+    stored_nodes_ = cells() + 1;
 }
 
 }  // namespace saltation

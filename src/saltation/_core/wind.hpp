@@ -92,8 +92,20 @@ public:
         if (k < 0) return 0.0;
         const double zr = z - h0;
         const double zk = k * p.dz;
-        return u_node[k] + u_tau_cell[k] / p.kappa * std::log((zr + p.z0) / (zk + p.z0));
+        return node_u(k) + u_tau_cell[k] / p.kappa * std::log((zr + p.z0) / (zk + p.z0));
     }
+    // u at node k (m/s). integrate_profile() stores u_node only up to a few
+    // cells above the highest grain and the highest nonzero tau_p; above,
+    // where tau_p = 0 and u_tau = u*, u is continued here from the last
+    // stored node by the same sums, so it is the same to the bit.
+    inline double node_u(int k) const {
+        if (k < stored_nodes_) return u_node[k];
+        double u = u_node[stored_nodes_ - 1];
+        for (int c = stored_nodes_ - 1; c < k; ++c) u = u + free_slope_ * log_ratio[c];
+        return u;
+    }
+    // Store u_node at every node (before reading u_node itself).
+    void complete_profile();
     // Cell holding height z (-1 below h0; the top cell for z above the grid).
     inline int cell_of(double z) const {
         const double zr = z - h0;
@@ -106,13 +118,30 @@ public:
     // within each cell with u_tau at the cell's mean tau_p.
     void integrate_profile();
     // Move tau_p_node towards the drag histogram (Eq. 4): tau_p(z_k) = sum
-    // over cells >= k of F_x / A, blended with weight in (0, 1].
+    // over cells >= k of F_x / A, blended with weight in (0, 1]. Only the
+    // cells up to hist_top[t] of thread t's histogram can hold drag.
     void reduce_drag_histogram(double weight);
     // The undisturbed log law (Eq. 2): tau_p = 0 everywhere.
     void reset_profile();
+    // tau_p_node was set from outside: find where it is nonzero, integrate.
+    void set_tau_p(const double* tau);
+    // Per thread: the highest cell binned into its histogram since it was
+    // last zeroed (-1: none). Cells above are zero.
+    std::vector<int> hist_top;
+    // One histogram per thread of the force pass that bins (zeroed when the
+    // count changes, so that no thread's old drag is summed).
+    void set_histogram_threads(int threads);
 
 private:
     double lz_ = 0.0;
+    int tau_top_ = -1;         // tau_p_node is zero above this node
+    int u_tau_top_ = -1;       // u_tau_cell is u* (or 0 if u* = 0) above this cell
+    int stored_nodes_ = 1;     // u_node holds u at nodes [0, stored_nodes_)
+    double free_slope_ = 0.0;  // u_tau / kappa where tau_p = 0 (m/s)
+    // Cells stored above the highest grain: grains move less than a cell in
+    // a step, so prepare_drag seldom continues the profile (node_u).
+    static constexpr int kStoredMargin = 4;
+    void find_tau_top();
 };
 
 }  // namespace saltation
