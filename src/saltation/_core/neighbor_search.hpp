@@ -20,15 +20,16 @@ struct CandidateArgs {
 };
 
 // Writes to out, in slot order, the grain of every slot s in the ranges
-// [begin[c], end[c]) of the cells target[c] (c < cells) that lies in cell
-// target[c], is within reach_i + reach_j of the grain in slot si and is, for
+// [begin[c], end[c]) of the runs of cells first[c]..last[c] (c < runs) that
+// lies in one of those cells, is within reach_i + reach_j of the grain in slot si and is, for
 // the half list, a mobile j > i or any frozen j, and not wide. Returns how many.
 #ifdef SALTATION_AVX512_KERNEL
-int64_t find_candidates_avx512(const CandidateArgs& a, int si, const int64_t* target,
-                               const int32_t* begin, const int32_t* end, int cells, int32_t* out);
+int64_t find_candidates_avx512(const CandidateArgs& a, int si, const int64_t* first,
+                               const int64_t* last, const int32_t* begin, const int32_t* end,
+                               int runs, int32_t* out);
 #else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
-inline int64_t find_candidates_avx512(const CandidateArgs&, int, const int64_t*, const int32_t*,
-                                      const int32_t*, int, int32_t*) {
+inline int64_t find_candidates_avx512(const CandidateArgs&, int, const int64_t*, const int64_t*,
+                                      const int32_t*, const int32_t*, int, int32_t*) {
     std::abort();
 }
 #endif

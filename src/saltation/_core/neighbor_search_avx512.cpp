@@ -10,20 +10,23 @@
 
 namespace saltation {
 
-int64_t find_candidates_avx512(const CandidateArgs& args, int si, const int64_t* target,
-                               const int32_t* begin, const int32_t* end, int cells, int32_t* out) {
+int64_t find_candidates_avx512(const CandidateArgs& args, int si, const int64_t* first,
+                               const int64_t* last, const int32_t* begin, const int32_t* end,
+                               int runs, int32_t* out) {
     const CandidateArgs a = args;
     const int i = a.item[si];
     const __m512d xi = _mm512_set1_pd(a.x[si]), yi = _mm512_set1_pd(a.y[si]), zi = _mm512_set1_pd(a.z[si]);
     const __m512d ri = _mm512_set1_pd(a.reach[si]);
     const __m256i iv = _mm256_set1_epi32(i);
     int64_t kept = 0;
-    for (int c = 0; c < cells; ++c) {
-        const __m512i cell = _mm512_set1_epi64(target[c]);
+    for (int c = 0; c < runs; ++c) {
+        const __m512i lo = _mm512_set1_epi64(first[c]), hi = _mm512_set1_epi64(last[c]);
         for (int32_t s = begin[c]; s < end[c]; s += 8) {
             const int left = end[c] - s;
             const __mmask8 in = lanes_below(left >= 8 ? 8 : left);
-            const __mmask8 same_cell = _mm512_mask_cmpeq_epi64_mask(in, _mm512_maskz_loadu_epi64(in, a.cell + s), cell);
+            const __m512i cell = _mm512_maskz_loadu_epi64(in, a.cell + s);
+            const __mmask8 same_cell = _mm512_mask_cmpge_epi64_mask(in, cell, lo) &
+                                       _mm512_cmple_epi64_mask(cell, hi);
             const __m256i j = _mm256_maskz_loadu_epi32(in, a.item + s);
             const __m128i kind = _mm_maskz_loadu_epi8(in, a.kind + s);
             // (half list) mobile j > i or any frozen j, not wide, never i itself

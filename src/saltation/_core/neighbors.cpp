@@ -16,15 +16,6 @@ namespace saltation {
 
 namespace {
 
-inline uint64_t mix64(uint64_t k) {  // splitmix64 finaliser
-    k ^= k >> 30;
-    k *= 0xbf58476d1ce4e5b9ULL;
-    k ^= k >> 27;
-    k *= 0x94d049bb133111ebULL;
-    k ^= k >> 31;
-    return k;
-}
-
 struct Grid {
     int nx, ny;
     double cx, cy, cz;  // cell sides (m)
@@ -34,7 +25,10 @@ struct Grid {
         // iz >= -1 (grains may dip slightly below the floor)
         return (iz + 1) * (int64_t)nx * ny + (int64_t)iy * nx + ix;
     }
-    uint32_t bucket(int64_t id) const { return (uint32_t)(mix64((uint64_t)id) & mask); }
+    // Cells of consecutive ids (along x) fall in consecutive buckets, so that
+    // a row of three cells is one range of the bucket order; cells whose ids
+    // differ by a multiple of the bucket count (far apart in z) share one.
+    uint32_t bucket(int64_t id) const { return (uint32_t)((uint64_t)id & mask); }
 };
 
 }  // namespace
@@ -116,16 +110,18 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         }
     }
 
-    // The up to 27 cells around a cell and their bucket ranges; grains are
-    // visited in bucket order, so this is recomputed only when the cell changes.
+    // The up to 27 cells around a cell as runs of consecutive cells along x
+    // (a row splits where it wraps around the periodic x, or the buckets wrap) with
+    // their bucket ranges; grains are visited in bucket order, so this is
+    // recomputed only when the cell changes.
     struct Stencil {
         int64_t cell = INT64_MIN;
         int count = 0;
-        int64_t target[27];
+        int64_t first[27], last[27];  // cell ids first..last
         int32_t begin[27], end[27];
     };
     const int64_t plane = (int64_t)g.nx * g.ny;
-    // The periodic neighbour columns c - 1, c, c + 1 of column c of count.
+    // The periodic neighbour rows c - 1, c, c + 1 of row c of count.
     auto around = [](int c, int count, int (&out)[3]) {
         out[0] = c == 0 ? count - 1 : c - 1;
         out[1] = c;
@@ -138,20 +134,37 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         const int64_t in_plane = id - (iz + 1) * plane;
         const int iy = (int)(in_plane / g.nx);
         const int ix = (int)(in_plane - (int64_t)iy * g.nx);
-        int jxs[3], jys[3];
-        around(ix, g.nx, jxs);
+        auto add_run = [&](int64_t first, int64_t last) {
+            const uint32_t b0 = g.bucket(first), b1 = g.bucket(last);
+            if (b0 > b1) {  // the bucket table wraps inside the run: one cell at a time
+                for (int64_t c = first; c <= last; ++c) {
+                    const uint32_t b = g.bucket(c);
+                    st.first[st.count] = st.last[st.count] = c;
+                    st.begin[st.count] = bucket_start_[b];
+                    st.end[st.count++] = bucket_start_[b + 1];
+                }
+                return;
+            }
+            st.first[st.count] = first;
+            st.last[st.count] = last;
+            st.begin[st.count] = bucket_start_[b0];
+            st.end[st.count++] = bucket_start_[b1 + 1];
+        };
+        int jys[3];
         around(iy, g.ny, jys);
         for (int dz = -1; dz <= 1; ++dz) {
             const int64_t jz = iz + dz;
             if (jz < -1) continue;
             for (const int jy : jys) {
-                for (const int jx : jxs) {
-                    const int64_t target = g.cell_id(jx, jy, jz);
-                    const uint32_t b = g.bucket(target);
-                    st.target[st.count] = target;
-                    st.begin[st.count] = bucket_start_[b];
-                    st.end[st.count] = bucket_start_[b + 1];
-                    ++st.count;
+                const int64_t row = g.cell_id(0, jy, jz);
+                if (ix == 0) {
+                    add_run(row, row + 1);
+                    add_run(row + g.nx - 1, row + g.nx - 1);
+                } else if (ix == g.nx - 1) {
+                    add_run(row + g.nx - 2, row + g.nx - 1);
+                    add_run(row, row);
+                } else {
+                    add_run(row + ix - 1, row + ix + 1);
                 }
             }
         }
@@ -173,13 +186,13 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         out.resize(kept + slots);  // room for every slot; trimmed to the kept ones
         int32_t* dst = out.data();
         if (vector) {  // the same test 8 slots at a time (neighbor_search.hpp)
-            out.resize(kept + find_candidates_avx512(ca, si, st.target, st.begin, st.end, st.count,
-                                                     dst + kept));
+            out.resize(kept + find_candidates_avx512(ca, si, st.first, st.last, st.begin, st.end,
+                                                     st.count, dst + kept));
             return;
         }
         const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si];
         for (int c = 0; c < st.count; ++c) {
-            const int64_t target = st.target[c];
+            const int64_t first = st.first[c], last = st.last[c];
             for (int32_t s = st.begin[c]; s < st.end[c]; ++s) {
                 const int j = bucket_items_[s];
                 const uint8_t kind = sorted_kind_[s];
@@ -187,7 +200,8 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
                 const double ddy = min_image(yi - py[s], box.ly);
                 const double ddz = zi - pz[s];
                 const double rc = ri + pr[s];
-                const bool keep = (sorted_cell_[s] == target) & (j != i) & ((kind & kSlotWide) == 0) &
+                const bool keep = (sorted_cell_[s] >= first) & (sorted_cell_[s] <= last) & (j != i) &
+                                  ((kind & kSlotWide) == 0) &
                                   (((kind & kSlotFrozen) != 0) | (j > i)) &
                                   (ddx * ddx + ddy * ddy + ddz * ddz < rc * rc);
                 dst[kept] = j;

@@ -1,9 +1,12 @@
-// Neighbour search: a hashed cell grid feeding a Verlet list with a skin.
+// Neighbour search: a cell grid in ~2N buckets feeding a Verlet list with a
+// per-grain skin.
 //
-// Cells are cubes of side >= (largest diameter + skin), addressed by integer
-// coordinates and stored in a hash table with ~2N buckets, so memory and time
-// scale with the number of grains, not with the box volume (a 1000 d tall box
-// with grains in the bottom 2 % costs the same as a short one).
+// Cells are boxes of side >= the widest pair reach of the grains that are
+// not wide (build()), numbered along x, then y, then z; cell id modulo the
+// bucket count picks the bucket, so memory and time scale with the number
+// of grains, not with the box volume (a 1000 d tall box with grains in the
+// bottom 2 % costs the same as a short one), and three cells along x are
+// one range of buckets.
 //
 // The list is "half": mobile grain i lists its mobile neighbours j > i and all
 // its frozen neighbours, so every pair is evaluated once. Frozen grains hold
@@ -107,7 +110,7 @@ public:
     size_t memory_bytes() const;
 
 private:
-    // Scratch: the hash table (kept between builds) and the previous list
+    // Scratch: the bucket table (kept between builds) and the previous list
     // (held during a build only).
     std::vector<int64_t> cell_of_;
     std::vector<uint32_t> bucket_of_;
