@@ -25,6 +25,13 @@ struct Grid {
         // iz >= -1 (grains may dip slightly below the floor)
         return (iz + 1) * (int64_t)nx * ny + (int64_t)iy * nx + ix;
     }
+    void coords(int64_t id, int& ix, int& iy, int64_t& iz) const {  // cell_id inverted
+        const int64_t plane = (int64_t)nx * ny;
+        iz = id / plane - 1;
+        const int64_t in_plane = id - (iz + 1) * plane;
+        iy = (int)(in_plane / nx);
+        ix = (int)(in_plane - (int64_t)iy * nx);
+    }
     // Cells of consecutive ids (along x) fall in consecutive buckets, so that
     // a row of three cells is one range of the bucket order; cells whose ids
     // differ by a multiple of the bucket count (far apart in z) share one.
@@ -57,7 +64,8 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     for (int i = 0; i < n; ++i) dmax = std::max(dmax, 2.0 * radius[i]);
     const double h_wide = kWideHalfSkin * dmax;
     double cut = 0.0;
-    for (int i = 0; i < n; ++i) cut = std::max(cut, 2.0 * (radius[i] + std::min(half_skin[i], h_wide)));
+    for (int i = 0; i < n; ++i)
+        cut = std::max(cut, 2.0 * (radius[i] + std::min(half_skin[i], h_wide)));
     auto is_wide = [&](int i) { return half_skin[i] > h_wide; };
     Grid g;
     g.nx = std::max(1, (int)std::floor(box.lx / cut));
@@ -111,16 +119,15 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     }
 
     // The up to 27 cells around a cell as runs of consecutive cells along x
-    // (a row splits where it wraps around the periodic x, or the buckets wrap) with
-    // their bucket ranges; grains are visited in bucket order, so this is
-    // recomputed only when the cell changes.
+    // (a row splits where it wraps around the periodic x, or the bucket
+    // table wraps) with their bucket ranges; grains are visited in bucket
+    // order, so this is recomputed only when the cell changes.
     struct Stencil {
         int64_t cell = INT64_MIN;
         int count = 0;
         int64_t first[27], last[27];  // cell ids first..last
         int32_t begin[27], end[27];
     };
-    const int64_t plane = (int64_t)g.nx * g.ny;
     // The periodic neighbour rows c - 1, c, c + 1 of row c of count.
     auto around = [](int c, int count, int (&out)[3]) {
         out[0] = c == 0 ? count - 1 : c - 1;
@@ -130,10 +137,9 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     auto set_stencil = [&](int64_t id, Stencil& st) {
         st.cell = id;
         st.count = 0;
-        const int64_t iz = id / plane - 1;
-        const int64_t in_plane = id - (iz + 1) * plane;
-        const int iy = (int)(in_plane / g.nx);
-        const int ix = (int)(in_plane - (int64_t)iy * g.nx);
+        int ix, iy;
+        int64_t iz;
+        g.coords(id, ix, iy, iz);
         auto add_run = [&](int64_t first, int64_t last) {
             const uint32_t b0 = g.bucket(first), b1 = g.bucket(last);
             if (b0 > b1) {  // the bucket table wraps inside the run: one cell at a time
@@ -231,9 +237,9 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         const int w = bucket_items_[si];
         const double rw = pr[si];
         const int k = (int)std::ceil(2.0 * rw / cut);
-        const int64_t id = sorted_cell_[si], iz = id / plane - 1;
-        const int iy = (int)((id - (iz + 1) * plane) / g.nx);
-        const int ix = (int)(id - (iz + 1) * plane - (int64_t)iy * g.nx);
+        int ix, iy;
+        int64_t iz;
+        g.coords(sorted_cell_[si], ix, iy, iz);
         columns(ix, k, g.nx, jxs);
         columns(iy, k, g.ny, jys);
         for (int64_t jz = std::max<int64_t>(-1, iz - k); jz <= iz + k; ++jz)
