@@ -284,9 +284,10 @@ def test_adaptive_skin_finds_every_contact():
 def test_each_grain_gets_the_skin_of_its_own_speed(skin_dm):
     """A bed of grains at rest with a few fast grains crossing it: the list
     keeps the slow grains' skin at the smallest, the fast grains get room,
-    and every contact is found on every step as the fast grains hit the bed
-    (brute-force count). The fast grains are wide (neighbors.hpp): at a skin
-    of 2 d their search spans every column of the 8 d box."""
+    every contact is found as the fast grains hit the bed (brute-force
+    count, every 5 steps), and after every build the list holds each pair
+    within reach exactly once. The fast grains are wide (neighbors.hpp): at
+    a skin of 2 d their search spans every column of the 8 d box."""
     rng = np.random.default_rng(11)
     L = 8 * D_M
     p = params(L, L, 8 * D_M, dt=DT)

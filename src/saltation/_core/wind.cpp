@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <stdexcept>
 
-
 namespace saltation {
 
 void Wind::configure(const WindParams& params, double lx, double ly, double lz) {

@@ -123,7 +123,7 @@ public:
     void reduce_drag_histogram(double weight);
     // The undisturbed log law (Eq. 2): tau_p = 0 everywhere.
     void reset_profile();
-    // tau_p_node was set from outside: find where it is nonzero, integrate.
+    // Prescribe tau_p_node (Pa, one value per node) and integrate Eqs 3-4.
     void set_tau_p(const double* tau);
     // Per thread: the highest cell binned into its histogram since it was
     // last zeroed (-1: none). Cells above are zero.
