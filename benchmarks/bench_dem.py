@@ -110,6 +110,15 @@ def tile(a: np.ndarray, lx: float, shift: bool) -> np.ndarray:
     return np.vstack([a + ([k * lx, 0, 0] if shift else 0) for k in range(TILES)])
 
 
+def big_saltating_state(salt: dict) -> dict:
+    """The 30 000-grain W2 state: the small saltating state tiled TILES
+    times along x (seamless: the box is periodic in x), with its tau_p."""
+    lx = SMALL.lengths()[0]
+    return {"pos": tile(salt["pos"], lx, True), "radii": np.tile(salt["radii"], TILES),
+            "vel": tile(salt["vel"], lx, False), "omega": tile(salt["omega"], lx, False),
+            "tau_p": salt["tau_p"]}
+
+
 def big_settled_state(settled: dict) -> dict:
     """The 30 000-grain W1 bed: the settled small bed tiled TILES times
     along x, its seams relaxed for 2 000 steps."""
@@ -134,15 +143,11 @@ def main():
     n = len(small_bed.radii)
     rho = SMALL.grains.density
     dt = system_params(SMALL).dt
-    lx = SMALL.lengths()[0]
     settled = {"pos": small_bed.state["pos"].reshape(3, n).T, "radii": small_bed.radii,
                "vel": np.zeros((n, 3)), "omega": np.zeros((n, 3))}
     big_settled = big_settled_state(settled)
     salt = small_saltating_state(small_bed, dt, a.saltation_time)
-    big_salt = {"pos": tile(salt["pos"], lx, True), "radii": np.tile(salt["radii"], TILES),
-                "vel": tile(salt["vel"], lx, False), "omega": tile(salt["omega"], lx, False),
-                "tau_p": salt["tau_p"]}
-    cases = {"3000": (SMALL, settled, salt), "30000": (BIG, big_settled, big_salt)}
+    cases = {"3000": (SMALL, settled, salt), "30000": (BIG, big_settled, big_saltating_state(salt))}
 
     rows = []
     tmp = Path(tempfile.mkdtemp(prefix="saltation-bench-"))

@@ -48,12 +48,10 @@ def small_state(dt: float) -> dict:
 
 
 def tiled(st: dict, noise: float, rng) -> dict:
-    """st tiled bd.TILES times along x, every velocity scaled by 1 + noise N(0, 1)."""
-    vel = np.tile(st["vel"], (bd.TILES, 1))
-    vel *= 1.0 + noise * rng.standard_normal(vel.shape)
-    return {"pos": bd.tile(st["pos"], bd.SMALL.lengths()[0], True), "vel": vel,
-            "omega": np.tile(st["omega"], (bd.TILES, 1)), "radii": np.tile(st["radii"], bd.TILES),
-            "tau_p": st["tau_p"]}
+    """bench_dem's 30 000-grain W2 state made from st, every velocity scaled by 1 + noise N(0, 1)."""
+    big = bd.big_saltating_state(st)
+    big["vel"] = big["vel"] * (1.0 + noise * rng.standard_normal(big["vel"].shape))
+    return big
 
 
 def big_params(dt: float, skin_min_dm: float):
