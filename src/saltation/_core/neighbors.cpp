@@ -175,6 +175,15 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             }
         }
     };
+    // Whether the grains in slots a and b are within reach of each other:
+    // closer than reach_a + reach_b, periodic in x and y.
+    auto within_reach = [&](int a, int b) {
+        const double dx = min_image(px[a] - px[b], box.lx);
+        const double dy = min_image(py[a] - py[b], box.ly);
+        const double dz = pz[a] - pz[b];
+        const double rc = pr[a] + pr[b];
+        return dx * dx + dy * dy + dz * dz < rc * rc;
+    };
     // Append to out every candidate j of grain i (slot si in bucket order;
     // not a wide grain): within reach_i + reach_j, in the cells around i, not
     // wide, and (half list) mobile j > i or any frozen j. Branch-free: which
@@ -196,20 +205,14 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
                                                      st.count, dst + kept));
             return;
         }
-        const double xi = px[si], yi = py[si], zi = pz[si], ri = pr[si];
         for (int c = 0; c < st.count; ++c) {
             const int64_t first = st.first[c], last = st.last[c];
             for (int32_t s = st.begin[c]; s < st.end[c]; ++s) {
                 const int j = bucket_items_[s];
                 const uint8_t kind = sorted_kind_[s];
-                const double ddx = min_image(xi - px[s], box.lx);
-                const double ddy = min_image(yi - py[s], box.ly);
-                const double ddz = zi - pz[s];
-                const double rc = ri + pr[s];
                 const bool keep = (sorted_cell_[s] >= first) & (sorted_cell_[s] <= last) & (j != i) &
                                   ((kind & kSlotWide) == 0) &
-                                  (((kind & kSlotFrozen) != 0) | (j > i)) &
-                                  (ddx * ddx + ddy * ddy + ddz * ddz < rc * rc);
+                                  (((kind & kSlotFrozen) != 0) | (j > i)) & within_reach(si, s);
                 dst[kept] = j;
                 kept += keep;
             }
@@ -252,11 +255,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
                         if (sorted_cell_[s] != target || j == w) continue;
                         if ((sorted_kind_[s] & kSlotWide) && !(pr[s] < rw || (pr[s] == rw && j > w)))
                             continue;  // the other grain finds this pair
-                        const double ddx = min_image(px[si] - px[s], box.lx);
-                        const double ddy = min_image(py[si] - py[s], box.ly);
-                        const double ddz = pz[si] - pz[s];
-                        const double rc = rw + pr[s];
-                        if (ddx * ddx + ddy * ddy + ddz * ddz >= rc * rc) continue;
+                        if (!within_reach(si, s)) continue;
                         if ((sorted_kind_[s] & kSlotFrozen) || w < j) wide_pairs.emplace_back(w, j);
                         else wide_pairs.emplace_back(j, w);
                     }
