@@ -302,6 +302,9 @@ def test_each_grain_gets_the_skin_of_its_own_speed(skin_dm):
     h = s.get_state()["nl_half_skin"]
     slow = np.setdiff1d(np.arange(150), fast)
     assert np.allclose(h[slow], 0.5 * p.skin_min)
+    # The build used the speeds after the step's first half kick; without
+    # gravity a free grain's speed changes only in a contact, by far less
+    # than 0.1 % within half a step.
     speed = np.linalg.norm(s.velocities[fast], axis=1)
     assert np.allclose(h[fast], np.clip(400 * speed * DT, 0.5 * p.skin_min, 0.5 * p.skin), rtol=1e-3)
     listed_pairs_are_those_within_reach(s)
