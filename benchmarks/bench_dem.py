@@ -5,7 +5,8 @@
 
 Beds: 3 000 grains in 20 x 8 d_m (poured and settled here) and the
 paper-size 200 x 8 d_m bed (~30 000 grains: the small bed tiled 10 times
-along x, then 2 000 steps to relax the seams).
+along x, stored in the order a pour of that box gives, bed.storage_order,
+then 2 000 steps to relax the seams).
 
 - W1, the settled bed, contacts only. "lammps-damping": gamma_n = gamma_t
   fixed (the e = 0.9 value for the mean pair), like for like with LAMMPS
@@ -17,7 +18,8 @@ along x, then 2 000 steps to relax the seams).
 - W2, saltation in progress at u* = 0.4 m/s: the small bed under the wind
   with feedback, 10 grains injected, --saltation-time seconds simulated; the
   big bed is that state tiled 10 times (the box is periodic in x, so the
-  tiling is seamless). "feedback": the wind profile updated every step;
+  tiling is seamless), in the same storage order. "feedback": the wind
+  profile updated every step;
   "fixed profile": the log law held fixed, like for like with LAMMPS
   running the same drag (Eq. 1, fixed Eq. 2 profile) as atom-style
   variables in fix addforce, both with lammps damping. saltation also
@@ -44,7 +46,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no idle BLAS threads besid
 import numpy as np
 
 from saltation import _core, lammps_peer
-from saltation.bed import prepare_bed
+from saltation.bed import PHI_REF, prepare_bed, storage_order
 from saltation.engine import make_system, system_params, zeta_from_restitution
 from saltation.scenario import Bed, Box, Scenario
 from states import saltating_state, system_from_state
@@ -110,20 +112,33 @@ def tile(a: np.ndarray, lx: float, shift: bool) -> np.ndarray:
     return np.vstack([a + ([k * lx, 0, 0] if shift else 0) for k in range(TILES)])
 
 
-def big_saltating_state(salt: dict) -> dict:
+def in_storage_order(big: dict) -> dict:
+    """The per-grain arrays of a tiled state in the order a pour of the big
+    box stores its grains (bed.storage_order: columns), not tile by tile."""
+    lx, ly, _ = BIG.lengths()
+    depth = np.sum(4 / 3 * np.pi * big["radii"] ** 3) / (PHI_REF * lx * ly)
+    o = storage_order(big["pos"], lx, ly, depth, BIG.grains.d_largest)
+    return {k: v if k == "tau_p" else v[o] for k, v in big.items()}
+
+
+def big_saltating_state(salt: dict, by_tile: bool = False) -> dict:
     """The 30 000-grain W2 state: the small saltating state tiled TILES
-    times along x (seamless: the box is periodic in x), with its tau_p."""
+    times along x (seamless: the box is periodic in x), with its tau_p; in
+    storage order, or with by_tile tile after tile (grain i of tile k at
+    index k n + i)."""
     lx = SMALL.lengths()[0]
-    return {"pos": tile(salt["pos"], lx, True), "radii": np.tile(salt["radii"], TILES),
-            "vel": tile(salt["vel"], lx, False), "omega": tile(salt["omega"], lx, False),
-            "tau_p": salt["tau_p"]}
+    big = {"pos": tile(salt["pos"], lx, True), "radii": np.tile(salt["radii"], TILES),
+           "vel": tile(salt["vel"], lx, False), "omega": tile(salt["omega"], lx, False),
+           "tau_p": salt["tau_p"]}
+    return big if by_tile else in_storage_order(big)
 
 
 def big_settled_state(settled: dict) -> dict:
     """The 30 000-grain W1 bed: the settled small bed tiled TILES times
     along x, its seams relaxed for 2 000 steps."""
-    big = make_system(system_params(BIG), tile(settled["pos"], SMALL.lengths()[0], True),
-                      np.tile(settled["radii"], TILES), SMALL.grains.density)
+    tiled = in_storage_order({"pos": tile(settled["pos"], SMALL.lengths()[0], True),
+                              "radii": np.tile(settled["radii"], TILES)})
+    big = make_system(system_params(BIG), tiled["pos"], tiled["radii"], SMALL.grains.density)
     big.advance(2000)
     return {"pos": big.positions, "radii": big.radii, "vel": big.velocities,
             "omega": big.angular_velocities}

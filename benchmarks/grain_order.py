@@ -32,14 +32,9 @@ import numpy as np
 
 from bench_dem import BIG, SMALL, TILES
 from saltation import _core
-from saltation.bed import bed_for
+from saltation.bed import bed_for, column_order, folded
 from saltation.engine import make_system, system_params
 from states import system_from_state
-
-
-def folded(c: np.ndarray, count: int) -> np.ndarray:
-    """Position of column c (0..count-1) in the order 0, count-1, 1, count-2, ..."""
-    return np.where(2 * c < count, 2 * c, 2 * (count - 1 - c) + 1)
 
 
 def grain_order(name: str, pos: np.ndarray, lx: float, ly: float, cell: float) -> np.ndarray:
@@ -53,7 +48,7 @@ def grain_order(name: str, pos: np.ndarray, lx: float, ly: float, cell: float) -
     if name == "z":
         return np.argsort(pos[:, 2], kind="stable")
     if name == "columns":
-        return np.lexsort((pos[:, 2], iy, folded(ix, nx)))
+        return column_order(pos, lx, ly, cell)
     if name == "slabs4":
         slabs = max(1, nx // 4)
         return np.lexsort((ix, iy, iz, folded(np.minimum(ix * slabs // nx, slabs - 1), slabs)))

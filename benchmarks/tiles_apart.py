@@ -49,7 +49,7 @@ def small_state(dt: float) -> dict:
 
 def tiled(st: dict, noise: float, rng) -> dict:
     """bench_dem's 30 000-grain W2 state made from st, every velocity scaled by 1 + noise N(0, 1)."""
-    big = bd.big_saltating_state(st)
+    big = bd.big_saltating_state(st, by_tile=True)  # the tiles compared below
     big["vel"] = big["vel"] * (1.0 + noise * rng.standard_normal(big["vel"].shape))
     return big
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from saltation.bed import PHI_REF, SettledBed, bed_key, bed_thickness, packing_fraction, prepare_bed
+from saltation.bed import (PHI_REF, SettledBed, bed_key, bed_thickness, packing_fraction, prepare_bed,
+                           storage_order)
 from saltation.engine import system_params
 from saltation.scenario import Bed, Box, Ground, Run, Scenario
 
@@ -66,6 +67,15 @@ def test_rough_ground_is_a_frozen_monolayer():
     assert frozen.sum() > 0.5 * 10 * 8  # about one grain per d_m^2
     assert np.all(z[frozen] < 1.5 * scn.d_m)  # a single layer on the floor
     assert bed.meta["ground_height_m"] > 0.5 * scn.d_m
+    # A bed 10 d_m long and 2 deep is stored column by column (storage_order),
+    # ground and sand together: the first half of the grains lie within a
+    # quarter of the box of x = 0 (periodic), give or take a column and the
+    # settling (under a grain diameter each).
+    lx = scn.lengths()[0]
+    x = bed.state["pos"].reshape(3, n)[0]
+    from_seam = np.minimum(x, lx - x)
+    assert from_seam[: n // 2].max() < lx / 4 + 2 * scn.d_m < from_seam[n // 2:].max()
+    assert 0 < frozen[: n // 2].sum() < frozen.sum()
     s = bed.system(system_params(scn))
     mobile = ~frozen
     # every settled mobile grain is counted in the bed...
@@ -74,6 +84,30 @@ def test_rough_ground_is_a_frozen_monolayer():
     assert bed_thickness(s, scn.d_m) == pytest.approx(volume / (PHI_REF * lx * ly), rel=1e-12)
     # ...and N_p was chosen for 2 d_m: 176 random sizes give ~2.5 % scatter in volume
     assert bed_thickness(s, scn.d_m) / scn.d_m == pytest.approx(2.0, abs=0.15)
+
+
+def test_long_beds_are_stored_column_by_column():
+    """Each thread of the core takes a range of grain indices, and the grains
+    near a boundary between two ranges cost both cores. A bed longer than
+    twice its depth is stored in folded columns, so that the two halves of
+    the indices are the two halves of the box either side of two vertical
+    planes; a deeper one keeps the pour's (layer) order."""
+    rng = np.random.default_rng(4)
+    lx, ly, cell, n = 100.0, 8.0, 1.0, 4000
+    pos = rng.uniform([0.0, 0.0, 0.0], [lx, ly, 4.0], (n, 3))
+    order = storage_order(pos, lx, ly, 4.0, cell)
+    assert np.array_equal(np.sort(order), np.arange(n))
+    x = pos[order, 0]
+    from_seam = np.minimum(x, lx - x)  # periodic distance from x = 0
+    # 40 +- 6 grains per column: the halves meet within 2 columns of lx / 4
+    assert from_seam[: n // 2].max() < lx / 4 + 2 * cell
+    assert from_seam[n // 2:].min() > lx / 4 - 2 * cell
+    # within a column of one cell, by y row and then by height
+    column = np.floor(x / cell)
+    run = column[:-1] == column[1:]
+    y_row = np.floor(pos[order, 1] / cell)
+    assert np.all(np.diff(y_row)[run] >= 0)
+    assert np.array_equal(storage_order(pos, 20.0, ly, 16.0, cell), np.arange(n))
 
 
 def test_bed_key_follows_every_run_setting_the_pour_uses():

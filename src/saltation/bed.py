@@ -133,9 +133,40 @@ def bed_key(scn: Scenario) -> str:
         "dt": scn.run.dt,
         "skin_dm": scn.run.skin_dm,
         "skin_min_dm": scn.run.skin_min_dm,  # the skins decide when lists are built, hence the rounding
-        "format": 2,  # 2: half neighbour list in the saved state
+        "format": 3,  # 2: half neighbour list in the saved state; 3: storage_order
     }
     return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def folded(c: np.ndarray, count: int) -> np.ndarray:
+    """Position of column c (0..count-1) in the order 0, count-1, 1, count-2, ...:
+    neighbours across the periodic seam at x = 0 are near in that order too."""
+    return np.where(2 * c < count, 2 * c, 2 * (count - 1 - c) + 1)
+
+
+def column_order(pos: np.ndarray, lx: float, ly: float, cell: float) -> np.ndarray:
+    """The permutation of the grains at pos (N, 3; m) that stores them column
+    by column: x columns of width `cell` (m) in the folded order, y rows
+    within a column, height within a row."""
+    nx, ny = max(1, int(lx // cell)), max(1, int(ly // cell))
+    ix = np.clip((pos[:, 0] * (nx / lx)).astype(int), 0, nx - 1)
+    iy = np.clip((pos[:, 1] * (ny / ly)).astype(int), 0, ny - 1)
+    return np.lexsort((pos[:, 2], iy, folded(ix, nx)))
+
+
+def storage_order(pos: np.ndarray, lx: float, ly: float, depth: float, cell: float) -> np.ndarray:
+    """The order in which a bed of `depth` (m) keeps its grains at pos (N, 3;
+    m) in memory. The core's threads and kernel partitions each take a
+    range of indices, and grains near the boundary of two ranges cost both
+    cores (docs/benchmarks/README.md, item 13). In the pour's layer order a
+    boundary is a horizontal plane, in column order two vertical ones; each
+    costs about one layer or one column either side of it, so columns win
+    when the bed is more than twice as long (x) as it is deep, as the
+    paper's beds are (200 d_m long, 0-15 d_m deep). Otherwise the pour's
+    order is kept (identity)."""
+    if lx > 2.0 * depth:
+        return column_order(pos, lx, ly, cell)
+    return np.arange(len(pos))
 
 
 def _lattice(n: int, lx: float, ly: float, spacing: float, z_start: float,
@@ -221,6 +252,9 @@ def prepare_bed(scn: Scenario, *, progress=None) -> SettledBed:
     all_pos = np.vstack([g_pos, pos])
     radii = np.concatenate([g_rad, d / 2])
     frozen = np.concatenate([np.ones(len(g_rad), np.uint8), np.zeros(n_p, np.uint8)])
+    depth = n_p * scn.grains.mean_volume() / (PHI_REF * lx * ly)  # delta0 (m), as grains_for_thickness
+    order = storage_order(all_pos, lx, ly, depth, scn.grains.d_largest)
+    all_pos, radii, frozen = all_pos[order], radii[order], frozen[order]
     s = make_system(_settling_params(scn), all_pos, radii, scn.grains.density, frozen)
     # Rigid surface height: h0 of the frozen layer alone (0 for the flat floor).
     s.ground_height = _frozen_surface(g_pos, g_rad)
