@@ -1,6 +1,6 @@
 """What bed.storage_order buys: poured beds of several shapes, each in the pour's layer order and in storage order.
 
-    python benchmarks/bed_order.py [--threads 1 2]
+    python benchmarks/bed_order.py [--threads 1 2] [--saltation SECONDS]
 
 Each bed is poured twice with the same seed and settled: once with the
 grains kept in the order of the pour's lattice (x, then y, then the layer
@@ -9,8 +9,11 @@ upward: what bed.py did before storage_order), once as bed.py pours it now
 are the same sand, realised with other rounding. Both are timed at rest,
 contacts only (W1 with the default damping): seconds per particle-step,
 best of 3 repeats of 1e7 / N steps after 300 warm-up steps, and the core's
-bytes per grain. Beds are cached in beds/ and beds/layer_order/. About 6
-minutes, most of it pouring. Results: docs/benchmarks/README.md, item 13.
+bytes per grain. With --saltation, each is also timed SECONDS after 10
+grains were injected under u* = 0.4 m/s with the wind's feedback (W2; the
+grains keep their index as they move). Beds are cached in beds/ and
+beds/layer_order/. About 4 minutes without --saltation, most of it
+pouring. Results: docs/benchmarks/README.md, item 13.
 """
 
 import os
@@ -25,7 +28,8 @@ import numpy as np
 import saltation.bed as bed_module
 from saltation import _core
 from saltation.engine import system_params
-from saltation.scenario import Bed, Box, Ground, Output, Scenario
+from saltation.scenario import Bed, Box, Ground, Output, Scenario, Wind
+from states import saltating_state
 
 # (length, ground, delta0), d_m; 8 d_m wide, like the paper's box. 50 x 8
 # with 6.5 d_m is the 3 000-grain bed as issue 5 sets it; bench_dem's small
@@ -49,8 +53,7 @@ def poured(length: float, ground: str, delta0: float, layer_order: bool):
         bed_module.storage_order = keep
 
 
-def seconds_per_particle_step(scn: Scenario, bed, steps: int) -> tuple[float, float]:
-    s = bed.system(system_params(scn))
+def seconds_per_particle_step(s: _core.System, steps: int) -> tuple[float, float]:
     s.advance(300)
     best = np.inf
     for _ in range(3):
@@ -63,21 +66,34 @@ def seconds_per_particle_step(scn: Scenario, bed, steps: int) -> tuple[float, fl
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--saltation", type=float, default=0.0, metavar="SECONDS",
+                    help="also time the beds this long into saltation (0: not)")
     a = ap.parse_args()
-    print("| bed (length x 8 d_m, ground, delta0) | grains (frozen) | threads | layer order | storage order |")
-    print("|---|---|---|---|---|")
+    if a.saltation < 0:
+        ap.error("--saltation must be >= 0 (seconds)")
+    print("| bed (length x 8 d_m, ground, delta0) | grains (frozen) | work | threads | layer order | storage order |")
+    print("|---|---|---|---|---|---|")
     for length, ground, delta0 in SHAPES:
-        _core.set_num_threads(2)  # for the pours
+        _core.set_num_threads(2)  # for the pours and the saltating states
         beds = [poured(length, ground, delta0, layers) for layers in (True, False)]
         n = len(beds[0][1].radii)
-        for threads in a.threads:
-            _core.set_num_threads(threads)
-            cells = []
+        works = {"W1": [lambda scn=scn, bed=bed: bed.system(system_params(scn)) for scn, bed in beds]}
+        if a.saltation > 0:
+            states = []
             for scn, bed in beds:
-                rate, per_grain = seconds_per_particle_step(scn, bed, max(100, int(1e7 / n)))
-                cells.append(f"{rate:.3g} s ({per_grain:.0f} B/grain)")
-            print(f"| {length} d_m, {ground}, {delta0:g} d_m | {n} ({int(beds[0][1].frozen.sum())}) | "
-                  f"{threads} | {cells[0]} | {cells[1]} |", flush=True)
+                scn = scn.model_copy(update={"wind": Wind(ustar=0.4, inject=10)})
+                params = system_params(scn, wind=True)
+                states.append((params, saltating_state(scn, bed, params, a.saltation)["system"]))
+            works["W2 feedback"] = [lambda p=p, s=s: s for p, s in states]
+        for work, systems in works.items():
+            for threads in a.threads:
+                _core.set_num_threads(threads)
+                cells = []
+                for make in systems:
+                    rate, per_grain = seconds_per_particle_step(make(), max(100, int(1e7 / n)))
+                    cells.append(f"{rate:.3g} s ({per_grain:.0f} B/grain)")
+                print(f"| {length} d_m, {ground}, {delta0:g} d_m | {n} ({int(beds[0][1].frozen.sum())}) | "
+                      f"{work} | {threads} | {cells[0]} | {cells[1]} |", flush=True)
 
 
 if __name__ == "__main__":
