@@ -115,9 +115,9 @@ private:
     std::vector<int64_t> cell_of_;
     std::vector<uint32_t> bucket_of_;
     std::vector<int32_t> bucket_start_, bucket_items_;  // bucket_items_: grains in bucket order
-    std::vector<double> sorted_pos_;                     // x, y, z, radius blocks in bucket order
+    std::vector<double> sorted_pos_;                     // x, y, z, reach (r + h) blocks in bucket order
     std::vector<int64_t> sorted_cell_;                   // cell id in bucket order
-    std::vector<uint8_t> sorted_kind_;                   // kFrozen | kWide flags in bucket order
+    std::vector<uint8_t> sorted_kind_;                   // kSlotFrozen | kSlotWide flags in bucket order
     std::vector<std::vector<int32_t>> thread_buffer_;    // candidates found by each thread
     AlignedVector<int64_t> old_start_;
     AlignedVector<int32_t> old_index_;
