@@ -53,14 +53,20 @@ def poured(length: float, ground: str, delta0: float, layer_order: bool):
         bed_module.storage_order = keep
 
 
-def seconds_per_particle_step(s: _core.System, steps: int) -> tuple[float, float]:
-    s.advance(300)
+def best_of_three(s: _core.System, steps: int) -> float:
+    """Seconds per particle-step of s: the best of 3 repeats of `steps` steps."""
     best = np.inf
     for _ in range(3):
         t = time.perf_counter()
         s.advance(steps)
         best = min(best, (time.perf_counter() - t) / steps / s.n)
-    return best, s.memory_bytes / s.n
+    return best
+
+
+def seconds_per_particle_step(s: _core.System, steps: int) -> tuple[float, float]:
+    """best_of_three after 300 warm-up steps, and the core's bytes per grain."""
+    s.advance(300)
+    return best_of_three(s, steps), s.memory_bytes / s.n
 
 
 def main():

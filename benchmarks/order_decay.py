@@ -19,11 +19,10 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no idle BLAS threads beside ours
 
 import argparse
-import time
 
 import numpy as np
 
-from bed_order import poured
+from bed_order import best_of_three, poured
 from saltation import _core
 from saltation.bed import column_order
 from saltation.engine import make_system, system_params
@@ -31,14 +30,9 @@ from saltation.scenario import Wind
 from saltation.simulation import inject_grains
 
 
-def seconds_per_particle_step(s: _core.System, threads: int, steps: int = 2000) -> float:
+def seconds_per_particle_step(s: _core.System, threads: int) -> float:
     _core.set_num_threads(threads)
-    best = np.inf
-    for _ in range(3):
-        t = time.perf_counter()
-        s.advance(steps)
-        best = min(best, (time.perf_counter() - t) / steps / s.n)
-    return best
+    return best_of_three(s, 2000)
 
 
 def resorted(s: _core.System, params, cell: float, density: float) -> _core.System:
