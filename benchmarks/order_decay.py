@@ -1,17 +1,18 @@
-"""How fast does a thin bed's storage order decay in saltation, and what would a re-sort buy?
+"""How fast does a thin bed's storage order decay in saltation, and what does restoring it buy?
 
     python benchmarks/order_decay.py [--times 0.1 0.3 0.6]
 
 The 200 x 8 d_m rough bed of 2 d_m (bed_order.py's first shape, poured in
 storage order and cached in beds/) under u* = 0.4 m/s with the wind's
-feedback, 10 grains injected. At each of --times (s simulated) the running
-system is timed on 1 and 2 threads (best of 3 x 2 000 steps), and so is a
-copy of its state re-sorted into column order (bed.column_order; rebuilt
-from positions, velocities and the wind profile, without the contact
-history, so it runs the same physics but not the same trajectory). Also
-prints the share of index-neighbours (grains i, i + 1) more than 3 columns
-apart and the core's bytes per grain. About 8 minutes on 2 cores (0.6 s).
-Results: docs/benchmarks/README.md, item 13.
+feedback, 10 grains injected, run without restoring the order. At each of
+--times (s simulated) the running system is timed on 1 and 2 threads (best
+of 3 x 2 000 steps), and so is an exact copy of it (state, contact history,
+wind profile) with the order restored, as simulation.run now does every
+RESORT_STEPS steps (bed.restore_storage_order): the same trajectory to
+rounding. Also prints the share of index-neighbours (the grains in slots
+s, s + 1) more than 3 columns apart and the core's bytes per grain. About
+8 minutes on 2 cores (0.6 s). Results: docs/benchmarks/README.md, items 13
+and 14.
 """
 
 import os
@@ -24,7 +25,7 @@ import numpy as np
 
 from bed_order import best_of_three, poured
 from saltation import _core
-from saltation.bed import column_order
+from saltation.bed import poured_depth, restore_storage_order
 from saltation.engine import make_system, system_params
 from saltation.scenario import Wind
 from saltation.simulation import inject_grains
@@ -35,15 +36,26 @@ def seconds_per_particle_step(s: _core.System, threads: int) -> float:
     return best_of_three(s, 2000)
 
 
-def resorted(s: _core.System, params, cell: float, density: float) -> _core.System:
-    """A new System in s's state with the grains in column order (no contact history)."""
-    o = column_order(s.positions, params.lx, params.ly, cell)
-    t = make_system(params, s.positions[o], s.radii[o], density, np.asarray(s.frozen)[o])
-    t.set_velocities(s.velocities[o])
-    t.set_angular_velocities(s.angular_velocities[o])
-    t.update_bed_height()
+STATE = ("pos", "vel", "omega", "force", "torque", "floor_history", "image_x", "nl_start", "nl_index",
+         "nl_history", "nl_ref_pos", "nl_half_skin")
+
+
+def resorted(s: _core.System, params, scn, depth: float, density: float) -> _core.System:
+    """An exact copy of s, its grains then stored in column order again."""
+    st = s.get_state()
+    t = make_system(params, s.positions, s.radii, density, s.frozen)
+    t.set_state(*(st[k] for k in STATE), st["time_steps"], st["h0"], st["ground_height"],
+                grain_id=st["grain_id"])
     t.set_tau_p(s.wind_nodes_tau_p)
+    assert restore_storage_order(t, scn, depth)
     return t
+
+
+def slots_apart(s: _core.System, cell: float) -> float:
+    """The share of neighbouring slots whose grains are more than 3 columns apart."""
+    st = s.get_state()
+    column = np.floor(st["pos"][: s.n] / cell)  # x of each slot
+    return float(np.mean(np.abs(np.diff(column)) > 3))
 
 
 def main():
@@ -60,20 +72,20 @@ def main():
     s.update_bed_height()
     inject_grains(s, scn, np.random.default_rng(scn.seed + 1))
     cell = scn.grains.d_largest
+    depth = poured_depth(scn, bed.n_mobile)
     done = 0.0
     for target in a.times:
         _core.set_num_threads(2)
         s.advance(int(round((target - done) / params.dt)))
         done = target
-        column = np.floor(s.positions[:, 0] / cell)
-        apart = np.mean(np.abs(np.diff(column)) > 3)
+        apart = slots_apart(s, cell)
         one, two = seconds_per_particle_step(s, 1), seconds_per_particle_step(s, 2)
-        t = resorted(s, params, cell, bed.density)
+        t = resorted(s, params, scn, depth, bed.density)
         r_one, r_two = seconds_per_particle_step(t, 1), seconds_per_particle_step(t, 2)
         print(f"t = {target:g} s: as stored {one:.3g} / {two:.3g} s/particle-step on 1 / 2 threads "
               f"({one / two:.2f}x), {s.memory_bytes / s.n:.0f} B/grain; re-sorted {r_one:.3g} / "
               f"{r_two:.3g} ({r_one / r_two:.2f}x), {t.memory_bytes / t.n:.0f} B/grain; "
-              f"index-neighbours > 3 columns apart: {apart:.1%}", flush=True)
+              f"slot neighbours > 3 columns apart: {apart:.1%} as stored, {slots_apart(t, cell):.1%} restored", flush=True)
 
 
 if __name__ == "__main__":

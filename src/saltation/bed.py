@@ -79,13 +79,15 @@ class SettledBed:
         """A System in exactly this state, with the given parameters (wind, dt...).
         Its clock starts at t = 0 (the settling time is in meta["settle_time"])."""
         n = len(self.radii)
-        pos = self.state["pos"].reshape(3, n).T
-        s = make_system(params, pos, self.radii, self.density, self.frozen)
         st = self.state
+        grain_id = st.get("grain_id", np.arange(n, dtype=np.int32))  # the grain in each slot
+        pos = np.empty((n, 3))
+        pos[grain_id] = st["pos"].reshape(3, n).T
+        s = make_system(params, pos, self.radii, self.density, self.frozen)
         s.set_state(
             st["pos"], st["vel"], st["omega"], st["force"], st["torque"], st["floor_history"],
             st["image_x"], st["nl_start"], st["nl_index"], st["nl_history"], st["nl_ref_pos"],
-            self._half_skins(params), 0, float(st["h0"]), float(st["ground_height"]),
+            self._half_skins(params), 0, float(st["h0"]), float(st["ground_height"]), grain_id,
         )
         return s
 
@@ -164,9 +166,35 @@ def storage_order(pos: np.ndarray, lx: float, ly: float, depth: float, cell: flo
     when the bed is more than twice as long (x) as it is deep, as the
     paper's beds are (200 d_m long, 0-15 d_m deep). Otherwise the pour's
     order is kept (identity)."""
-    if lx > 2.0 * depth:
+    if in_columns(lx, depth):
         return column_order(pos, lx, ly, cell)
     return np.arange(len(pos))
+
+
+def in_columns(lx: float, depth: float) -> bool:
+    """Whether a bed `lx` long and `depth` deep (m) is stored in columns (storage_order)."""
+    return lx > 2.0 * depth
+
+
+def poured_depth(scn: Scenario, n_mobile: int) -> float:
+    """delta0 (m) of n_mobile grains packed at PHI_REF over the box floor, as
+    grains_for_thickness counts them: the depth storage_order is told."""
+    lx, ly, _ = scn.lengths()
+    return n_mobile * scn.grains.mean_volume() / (PHI_REF * lx * ly)
+
+
+def restore_storage_order(system: _core.System, scn: Scenario, depth: float) -> bool:
+    """Store a running system's grains in column order again
+    (System.store_in_order) if its bed, `depth` deep (m), is stored in
+    columns; returns whether it was. A grain that hops keeps its slot in
+    memory wherever it lands, so the order decays in saltation
+    (docs/benchmarks/README.md, item 14)."""
+    lx, ly, _ = scn.lengths()
+    if not in_columns(lx, depth):
+        return False
+    order = column_order(system.positions, lx, ly, scn.grains.d_largest)
+    system.store_in_order(order.astype(np.int32))
+    return True
 
 
 def _lattice(n: int, lx: float, ly: float, spacing: float, z_start: float,
@@ -252,8 +280,7 @@ def prepare_bed(scn: Scenario, *, progress=None) -> SettledBed:
     all_pos = np.vstack([g_pos, pos])
     radii = np.concatenate([g_rad, d / 2])
     frozen = np.concatenate([np.ones(len(g_rad), np.uint8), np.zeros(n_p, np.uint8)])
-    depth = n_p * scn.grains.mean_volume() / (PHI_REF * lx * ly)  # delta0 (m), as grains_for_thickness
-    order = storage_order(all_pos, lx, ly, depth, scn.grains.d_largest)
+    order = storage_order(all_pos, lx, ly, poured_depth(scn, n_p), scn.grains.d_largest)
     all_pos, radii, frozen = all_pos[order], radii[order], frozen[order]
     s = make_system(_settling_params(scn), all_pos, radii, scn.grains.density, frozen)
     # Rigid surface height: h0 of the frozen layer alone (0 for the flat floor).

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from .bed import SettledBed, bed_for, bed_thickness
+from .bed import SettledBed, bed_for, bed_thickness, poured_depth, restore_storage_order
 from .engine import system_params
 from .scenario import Scenario
 
@@ -44,6 +44,11 @@ class RunRecord:
 
 
 PROFILE_KEYS = ("solid_volume", "mass", "momentum_x", "wind_u", "tau_p")
+
+# Steps between two restorations of the bed's storage order (restore_storage_order):
+# in saltation it decays by 11 % of index neighbours in 0.1 s (2e5 steps), and a
+# restoration costs about 10 ms for 30 000 grains, under 0.1 % of 20 000 steps.
+RESORT_STEPS = 20_000
 
 
 def inject_grains(system: _core.System, scn: Scenario, rng: np.random.Generator) -> None:
@@ -90,8 +95,12 @@ def run(scn: Scenario, *, progress: bool = True, bed: SettledBed | None = None,
         from tqdm import tqdm
         bar = tqdm(total=n_out * steps_per_out * params.dt, unit="s(sim)", bar_format=(
             "{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}] {postfix}"))
+    depth = poured_depth(scn, bed.n_mobile)
+    resort_every = max(1, math.ceil(RESORT_STEPS / steps_per_out))  # output intervals
     for k in range(n_out):
         s.advance(steps_per_out)
+        if (k + 1) % resort_every == 0:
+            restore_storage_order(s, scn, depth)
         m = s.take_measurements()
         ns = max(m["samples"], 1)
         q = m["flux"] / ns

@@ -2,6 +2,7 @@
 // (copies: safe across add_grains, and cheap next to one time step).
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
@@ -32,11 +33,23 @@ nb::object new_array(const T* src, std::initializer_list<size_t> shape) {
     return nb::cast(Array<T>(data, shape.size(), shape.begin(), owner), nb::rv_policy::move);
 }
 
-// SoA block (x, y, z of n each) -> (n, 3) array.
-nb::object rows_from_soa(const saltation::AlignedVector<double>& soa, int n) {
+// The original index of the grain in slot i (System::grain_id).
+inline int id_of(const System& s, int i) { return s.grain_id.empty() ? i : s.grain_id[i]; }
+
+// Per-grain values in slot order -> (n,) array in the grains' original order.
+template <typename T>
+nb::object per_grain(const System& s, const T* stored) {
+    std::vector<T> out(s.n);
+    for (int i = 0; i < s.n; ++i) out[id_of(s, i)] = stored[i];
+    return new_array(out.data(), {(size_t)s.n});
+}
+
+// SoA block (x, y, z of n each, slot order) -> (n, 3) array in original order.
+nb::object rows_from_soa(const System& s, const saltation::AlignedVector<double>& soa) {
+    const int n = s.n;
     std::vector<double> rows(3 * (size_t)n);
     for (int i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) rows[3 * (size_t)i + c] = soa[(size_t)c * n + i];
+        for (int c = 0; c < 3; ++c) rows[3 * (size_t)id_of(s, i) + c] = soa[(size_t)c * n + i];
     return new_array(rows.data(), {(size_t)n, 3});
 }
 
@@ -50,11 +63,13 @@ std::vector<T> vec(const In1<T>& a) {
     return {a.data(), a.data() + a.shape(0)};
 }
 
-void soa_from_rows(saltation::AlignedVector<double>& soa, int n, const In2& a, const char* name) {
+// (n, 3) array in original order -> SoA block in slot order.
+void soa_from_rows(System& s, saltation::AlignedVector<double>& soa, const In2& a, const char* name) {
+    const int n = s.n;
     if ((int)a.shape(0) != n)
         throw std::invalid_argument(std::string(name) + " must have shape (N, 3) with N grains");
     for (int i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) soa[(size_t)c * n + i] = a.data()[3 * (size_t)i + c];
+        for (int c = 0; c < 3; ++c) soa[(size_t)c * n + i] = a.data()[3 * (size_t)id_of(s, i) + c];
 }
 
 template <typename T, typename A>
@@ -167,23 +182,30 @@ NB_MODULE(_core, m) {
         .def_prop_ro("memory_bytes", &System::memory_bytes)
         .def_prop_ro("overlapping_pairs", &System::overlapping_pairs,
                      "Overlapping grain pairs at the last force evaluation (the floor not counted).")
-        .def_prop_ro("positions", [](const System& s) { return rows_from_soa(s.pos, s.n); })
-        .def_prop_ro("velocities", [](const System& s) { return rows_from_soa(s.vel, s.n); })
+        .def_prop_ro("positions", [](const System& s) { return rows_from_soa(s, s.pos); })
+        .def_prop_ro("velocities", [](const System& s) { return rows_from_soa(s, s.vel); })
         .def_prop_ro("angular_velocities",
-                     [](const System& s) { return rows_from_soa(s.omega, s.n); })
-        .def_prop_ro("forces", [](const System& s) { return rows_from_soa(s.force, s.n); })
-        .def_prop_ro("radii", [](const System& s) { return new_array(s.radius.data(), {(size_t)s.n}); })
-        .def_prop_ro("masses", [](const System& s) { return new_array(s.mass.data(), {(size_t)s.n}); })
-        .def_prop_ro("frozen", [](const System& s) { return new_array(s.frozen.data(), {(size_t)s.n}); })
+                     [](const System& s) { return rows_from_soa(s, s.omega); })
+        .def_prop_ro("forces", [](const System& s) { return rows_from_soa(s, s.force); })
+        .def_prop_ro("radii", [](const System& s) { return per_grain(s, s.radius.data()); })
+        .def_prop_ro("masses", [](const System& s) { return per_grain(s, s.mass.data()); })
+        .def_prop_ro("frozen", [](const System& s) { return per_grain(s, s.frozen.data()); })
         .def_prop_ro("contacts",
-                     [](const System& s) { return new_array(s.contacts.data(), {(size_t)s.n}); })
+                     [](const System& s) { return per_grain(s, s.contacts.data()); })
         .def("set_positions", [](System& s, const In2& a) {
-            soa_from_rows(s.pos, s.n, a, "positions");
+            soa_from_rows(s, s.pos, a, "positions");
             s.neighbors.ref_pos.clear();
         })
-        .def("set_velocities", [](System& s, const In2& a) { soa_from_rows(s.vel, s.n, a, "velocities"); })
+        .def("set_velocities", [](System& s, const In2& a) { soa_from_rows(s, s.vel, a, "velocities"); })
         .def("set_angular_velocities",
-             [](System& s, const In2& a) { soa_from_rows(s.omega, s.n, a, "angular_velocities"); })
+             [](System& s, const In2& a) { soa_from_rows(s, s.omega, a, "angular_velocities"); })
+        .def(
+            "store_in_order",
+            [](System& s, const In1<int32_t>& ids) { s.store_in_order(vec(ids)); }, "ids"_a,
+            nb::call_guard<nb::gil_scoped_release>(),
+            "Keep the grains in memory in the order ids (their indices, each once), for "
+            "locality; the dynamics go on to rounding, and every getter still lists the "
+            "grains in their own order.")
         .def("kinetic_energy", &System::kinetic_energy, "Translational + rotational (J).")
         .def("potential_energy", &System::potential_energy, "Contact springs (J).")
         .def("contact_time", &System::contact_time_lightest_pair,
@@ -239,9 +261,13 @@ NB_MODULE(_core, m) {
             s.acc.reset();
             return d;
         }, "Return the running sums since the last call (see measure.hpp) and reset them.")
-        // --- exact state, for bit-for-bit save and load ---
+        // --- exact state, for bit-for-bit save and load: arrays in slot order,
+        // and grain_id, the original index of the grain in each slot ---
         .def("get_state", [](const System& s) {
             nb::dict d;
+            std::vector<int32_t> ids(s.n);
+            for (int i = 0; i < s.n; ++i) ids[i] = id_of(s, i);
+            d["grain_id"] = new_array(ids.data(), {(size_t)s.n});
             const size_t n3 = 3 * (size_t)s.n;
             d["pos"] = new_array(s.pos.data(), {n3});
             d["vel"] = new_array(s.vel.data(), {n3});
@@ -267,7 +293,13 @@ NB_MODULE(_core, m) {
                              const In1<int32_t>& image_x, const In1<int64_t>& nl_start,
                              const In1<int32_t>& nl_index, const In1<double>& nl_history,
                              const In1<double>& nl_ref_pos, const In1<double>& nl_half_skin, int64_t steps,
-                             double h0, double ground_height) {
+                             double h0, double ground_height,
+                             std::optional<In1<int32_t>> grain_id) {
+            if (grain_id) {  // first the grains into those slots, then their state
+                if (grain_id->shape(0) != (size_t)s.n)
+                    throw std::invalid_argument("state: grain_id has the wrong length");
+                s.store_in_order(vec(*grain_id));
+            }
             const size_t n3 = 3 * (size_t)s.n;
             assign(s.pos, pos, n3, "pos");
             assign(s.vel, vel, n3, "vel");
@@ -293,5 +325,7 @@ NB_MODULE(_core, m) {
             s.wind.reset_profile();
             s.neighbors.index_pairs(s.n, s.frozen.data());
             s.fill_pair_coefficients();
-        });
+        }, "pos"_a, "vel"_a, "omega"_a, "force"_a, "torque"_a, "floor_history"_a, "image_x"_a,
+           "nl_start"_a, "nl_index"_a, "nl_history"_a, "nl_ref_pos"_a, "nl_half_skin"_a, "steps"_a,
+           "h0"_a, "ground_height"_a, "grain_id"_a = nb::none());
 }

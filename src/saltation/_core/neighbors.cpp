@@ -348,6 +348,46 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     ++builds;
 }
 
+void NeighborList::renumber(int n, const int32_t* slot, const uint8_t* frozen) {
+    const int64_t e = entries();
+    struct Entry {
+        int32_t owner, partner;
+        int64_t from;  // the old entry
+        bool flip;     // owner and partner swapped
+    };
+    std::vector<Entry> moved(e);
+    for (int i = 0; i < n; ++i)
+        for (int64_t k = start[i]; k < start[i + 1]; ++k) {
+            int a = slot[i], b = slot[index[k]];
+            const bool flip = !frozen[b] && b < a;  // a half list: mobile pairs owned by the lower index
+            if (flip) std::swap(a, b);
+            moved[k] = {a, b, k, flip};
+        }
+    std::sort(moved.begin(), moved.end(), [](const Entry& p, const Entry& q) {
+        return p.owner != q.owner ? p.owner < q.owner : p.partner < q.partner;
+    });
+    AlignedVector<double> h(3 * (size_t)e);
+    start.assign(n + 1, 0);
+    for (int64_t k = 0; k < e; ++k) {
+        const Entry& m = moved[k];
+        ++start[m.owner + 1];
+        index[k] = m.partner;
+        const double sign = m.flip ? -1.0 : 1.0;
+        for (int c = 0; c < 3; ++c) h[c * e + k] = sign * history[c * e + m.from];
+    }
+    for (int i = 0; i < n; ++i) start[i + 1] += start[i];
+    history.swap(h);
+    const auto follow = [&](AlignedVector<double>& a, int blocks) {  // blocks of n values
+        if (a.size() != (size_t)blocks * n) return;
+        AlignedVector<double> b(a.size());
+        for (int c = 0; c < blocks; ++c)
+            for (int i = 0; i < n; ++i) b[(size_t)c * n + slot[i]] = a[(size_t)c * n + i];
+        a.swap(b);
+    };
+    follow(ref_pos, 3);
+    follow(half_skin, 1);
+}
+
 void NeighborList::index_pairs(int n, const uint8_t* frozen) {
     const int64_t e = entries();
     owner.resize(e);

@@ -95,6 +95,14 @@ public:
     int64_t entries() const { return (int64_t)index.size(); }
     // Fill owner, to_frozen and the partitions (after a build or a state load).
     void index_pairs(int n, const uint8_t* frozen);
+    // Renumber the grains: grain i becomes grain slot[i] (slot: a permutation
+    // of 0..n-1; frozen: the flags in the new numbering). Every pair keeps its
+    // entry and its history, so the contacts go on as they were. A mobile
+    // pair whose owner would be the higher index changes owner, and its
+    // history its sign: it is the tangential spring of the owner relative to
+    // the partner (contact.hpp). Entries of an owner end up sorted by partner.
+    // ref_pos and half_skin follow their grains; call index_pairs after.
+    void renumber(int n, const int32_t* slot, const uint8_t* frozen);
     // History as one row of 3 values per entry (the saved-state layout), and back.
     std::vector<double> history_rows() const;
     void set_history_rows(const double* rows);

@@ -819,11 +819,50 @@ void System::add_grains(const std::vector<double>& pos_rows, const std::vector<d
         frozen.push_back(0);
     }
     n = n_new;
+    if (!grain_id.empty())
+        for (int i = n_old; i < n; ++i) grain_id.push_back(i);  // new grains keep their slots
     resize_per_grain();
     // New grains start in free air: their force is gravity alone until the next step.
     for (int i = n_old; i < n; ++i) force[2 * (size_t)n + i] = -mass[i] * params.gravity;
     neighbors.ref_pos.clear();  // force a rebuild (history of old grains is carried)
     ensure_neighbors();
+}
+
+void System::store_in_order(const std::vector<int32_t>& ids) {
+    require(ids.size() == (size_t)n, "order must hold each grain index 0..N-1 once");
+    std::vector<int32_t> slot_of_id(n, -1);  // the current slot of each original index
+    for (int s = 0; s < n; ++s) slot_of_id[grain_id.empty() ? s : grain_id[s]] = s;
+    std::vector<int32_t> from(n), slot(n, -1);  // new slot s holds old slot from[s]; slot: the inverse
+    for (int s = 0; s < n; ++s) {
+        const int32_t id = ids[s];
+        require(id >= 0 && id < n && slot[slot_of_id[id]] < 0, "order must hold each grain index 0..N-1 once");
+        from[s] = slot_of_id[id];
+        slot[from[s]] = s;
+    }
+    // Per-grain arrays: `blocks` blocks of n rows of `width` values (SoA: 3 x 1, rows: 1 x w).
+    const auto permute = [&](auto& a, int blocks, int width) {
+        if (a.size() != (size_t)blocks * n * width) return;  // not in use (the wind's, with wind off)
+        auto b = a;
+        for (int c = 0; c < blocks; ++c)
+            for (int s = 0; s < n; ++s)
+                for (int w = 0; w < width; ++w)
+                    b[((size_t)c * n + s) * width + w] = a[((size_t)c * n + from[s]) * width + w];
+        a.swap(b);
+    };
+    for (auto* v : {&pos, &vel, &omega, &force, &torque}) permute(*v, 3, 1);
+    for (auto* v : {&radius, &mass, &inv_mass, &inv_inertia, &drag_a_, &drag_k_, &drag_rx_, &drag_fac_})
+        permute(*v, 1, 1);
+    permute(floor_history, 1, 3);
+    permute(liftoff, 1, 6);
+    permute(frozen, 1, 1);
+    permute(airborne, 1, 1);
+    permute(contacts, 1, 1);
+    permute(image_x, 1, 1);
+    permute(drag_cell_, 1, 1);
+    grain_id.assign(ids.begin(), ids.end());
+    neighbors.renumber(n, slot.data(), frozen.data());
+    neighbors.index_pairs(n, frozen.data());
+    fill_pair_coefficients();
 }
 
 double System::kinetic_energy() const {

@@ -54,6 +54,16 @@ public:
     void add_grains(const std::vector<double>& pos, const std::vector<double>& vel,
                     const std::vector<double>& radius, double density);
 
+    // Store the grains in the order ids, their original indices (the order
+    // they were given in), each once: slot s then holds grain ids[s]. Every
+    // per-grain array and the neighbour list follow them
+    // (NeighborList::renumber), so the dynamics go on as before, to rounding
+    // (sums over pairs come in another order). For locality: the threads and
+    // kernel partitions take ranges of slots (bed.storage_order in Python).
+    void store_in_order(const std::vector<int32_t>& ids);
+    // The original index of the grain in each slot (empty: the identity).
+    AlignedVector<int32_t> grain_id;
+
     // Energies (J) of mobile grains.
     double kinetic_energy() const;      // translational + rotational
     double potential_energy() const;    // contact springs (normal + tangential), not gravity
