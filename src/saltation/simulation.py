@@ -46,8 +46,9 @@ class RunRecord:
 PROFILE_KEYS = ("solid_volume", "mass", "momentum_x", "wind_u", "tau_p")
 
 # Steps between two restorations of the bed's storage order (restore_storage_order):
-# in saltation it decays by 11 % of index neighbours in 0.1 s (2e5 steps), and a
-# restoration costs about 10 ms for 30 000 grains, under 0.1 % of 20 000 steps.
+# in saltation 11 % of neighbouring slots hold grains > 3 columns apart after
+# 0.1 s (2e5 steps), and a restoration of 30 000 grains takes 12-16 ms, under
+# 0.1 % of 20 000 steps (docs/benchmarks/README.md, item 14).
 RESORT_STEPS = 20_000
 
 
