@@ -14,6 +14,22 @@
 
 namespace saltation {
 
+// The first half kick and the drift (System::kick_range, drift_range), 8
+// grains at a time: v += h F / m, w += h T / I, then x += dt v for mobile
+// grains, with the periodic wrap in x and y and the specular top wall.
+struct KickDriftArgs {
+    double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
+    const double *fx, *fy, *fz, *tx, *ty, *tz;  // N, N m
+    const double *inv_mass, *inv_inertia, *radius;
+    const uint8_t* frozen;
+    int32_t* image_x;
+    const double *ref_x, *ref_y, *ref_z;  // positions at the last list build, or null
+    const double* half_skin;              // of each grain at the last list build (m)
+    double half_dt, dt, lx, ly, lz;
+    bool top_wall;
+    bool exact;  // return the largest excess (System::excess), else the largest squared speed
+};
+
 struct GrainPassArgs {
     // Grain state, SoA blocks (m, kg, m/s, rad/s, N, N m; 1/kg, 1/(kg m^2)).
     const double *z, *mass, *radius, *inv_mass, *inv_inertia;
@@ -29,12 +45,16 @@ struct GrainPassArgs {
     double gravity, viscous_damping;  // m/s^2, 1/s
     bool floor, update_history;
     double kick_h;  // s; 0: no second half kick and no hop tracking
-    // Then also the next step's first half kick (with kick_h), which its
-    // kick and drift then skip (KickDriftArgs::kick false). The forces and
+    // Then also the next step's first half kick (with kick_h) and, with
+    // drift, its drift, so that the next step starts with its force pass. The forces and
     // torques are then not stored: only that kick would read them, and the
     // next pass, which has kick_next false before anything else reads them
     // (a measurement, the end of System::advance), stores its own.
     bool kick_next;
+    // The drift (its kick fields unused), or null: none. With kick_next,
+    // each grain drifts right after that kick, as kick_drift_avx512 would
+    // drift it, and the pass returns what that would (drift_max).
+    const KickDriftArgs* drift;
     // The wind (System::prepare_drag): v_x - u(z) (m/s) and the drag factor
     // (kg/s) per grain, and the wind cell of each grain (-1 below h0);
     // drag_rx null without wind.
@@ -50,23 +70,6 @@ struct GrainPassArgs {
     void (*track_hop)(void* system, int i);
 };
 
-// The first half kick and the drift (System::kick_range, drift_range), 8
-// grains at a time: v += h F / m, w += h T / I, then x += dt v for mobile
-// grains, with the periodic wrap in x and y and the specular top wall.
-struct KickDriftArgs {
-    double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
-    const double *fx, *fy, *fz, *tx, *ty, *tz;  // N, N m
-    const double *inv_mass, *inv_inertia, *radius;
-    const uint8_t* frozen;
-    int32_t* image_x;
-    const double *ref_x, *ref_y, *ref_z;  // positions at the last list build, or null
-    const double* half_skin;              // of each grain at the last list build (m)
-    double half_dt, dt, lx, ly, lz;
-    bool top_wall;
-    bool exact;  // return the largest excess (System::excess), else the largest squared speed
-    bool kick;   // false: the last force pass did this kick (GrainPassArgs::kick_next)
-};
-
 // Grains [lo, hi): returns what System::drift_range returns.
 #ifdef SALTATION_AVX512_KERNEL
 double kick_drift_avx512(const KickDriftArgs& a, int lo, int hi);
@@ -77,12 +80,13 @@ inline double kick_drift_avx512(const KickDriftArgs&, int, int) { std::abort(); 
 // Grains [lo, hi). drag accumulates the x-drag on them and ground the x-force
 // of the floor and of frozen partners (N), each as 8 partial sums (grain i
 // in sum (i - lo) % 8) added in order at the end, like sum_forces; with
-// hist (feedback steps), each grain's x-drag is added to hist[its cell].
+// hist (feedback steps), each grain's x-drag is added to hist[its cell];
+// with a.drift, drift_max is set to the drift's result (else left alone).
 #ifdef SALTATION_AVX512_KERNEL
 void sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, double* hist, double& drag,
-                       double& ground);
+                       double& ground, double& drift_max);
 #else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
-inline void sum_forces_avx512(const GrainPassArgs&, int, int, double*, double&, double&) {
+inline void sum_forces_avx512(const GrainPassArgs&, int, int, double*, double&, double&, double&) {
     std::abort();
 }
 #endif

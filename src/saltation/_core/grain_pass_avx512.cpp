@@ -58,9 +58,85 @@ SALTATION_INLINE ContactForceT<v8d> floor_contacts(const GrainPassArgs& a, int i
 }
 }  // namespace
 
+namespace {
+// The drift of the mobile grains among i..i+7 at the velocities v, with the
+// periodic wrap and the top wall (whose reflection flips v[2] in place; the
+// caller stores v), positions and image counts stored; m gets the maximum
+// of the skin criterion over the mobile lanes (System::drift_range).
+// Returns the lanes reflected.
+SALTATION_INLINE __mmask8 drift8(const KickDriftArgs& a, int i, __mmask8 in, __mmask8 mobile,
+                                 __m512d (&v)[3], __m512d& m) {
+    const __m512d dt = _mm512_set1_pd(a.dt), zero = _mm512_setzero_pd();
+    const __m512d lx = _mm512_set1_pd(a.lx), ly = _mm512_set1_pd(a.ly), lz = _mm512_set1_pd(a.lz);
+    __m512d x = _mm512_maskz_loadu_pd(in, a.x + i), y = _mm512_maskz_loadu_pd(in, a.y + i);
+    __m512d z = _mm512_maskz_loadu_pd(in, a.z + i);
+    x = _mm512_mask_add_pd(x, mobile, x, _mm512_mul_pd(dt, v[0]));
+    y = _mm512_mask_add_pd(y, mobile, y, _mm512_mul_pd(dt, v[1]));
+    z = _mm512_mask_add_pd(z, mobile, z, _mm512_mul_pd(dt, v[2]));
+    // periodic x (with the image count) and y
+    const __mmask8 x_hi = mobile & _mm512_cmp_pd_mask(x, lx, _CMP_GE_OQ);
+    const __mmask8 x_lo = mobile & ~x_hi & _mm512_cmp_pd_mask(x, zero, _CMP_LT_OQ);
+    x = _mm512_mask_sub_pd(x, x_hi, x, lx);
+    x = _mm512_mask_add_pd(x, x_lo, x, lx);
+    if (x_hi | x_lo) {
+        const __m256i one = _mm256_set1_epi32(1);
+        __m256i img = _mm256_maskz_loadu_epi32(in, a.image_x + i);
+        img = _mm256_mask_add_epi32(img, x_hi, img, one);
+        img = _mm256_mask_sub_epi32(img, x_lo, img, one);
+        _mm256_mask_storeu_epi32(a.image_x + i, in, img);
+    }
+    const __mmask8 y_hi = mobile & _mm512_cmp_pd_mask(y, ly, _CMP_GE_OQ);
+    const __mmask8 y_lo = mobile & ~y_hi & _mm512_cmp_pd_mask(y, zero, _CMP_LT_OQ);
+    y = _mm512_mask_sub_pd(y, y_hi, y, ly);
+    y = _mm512_mask_add_pd(y, y_lo, y, ly);
+    // specular top wall (DESIGN §2.3)
+    __mmask8 reflect = 0;
+    if (a.top_wall) {
+        const __m512d r = _mm512_maskz_loadu_pd(in, a.radius + i);
+        reflect = mobile & _mm512_cmp_pd_mask(_mm512_add_pd(z, r), lz, _CMP_GT_OQ) &
+                  _mm512_cmp_pd_mask(v[2], zero, _CMP_GT_OQ);
+        if (reflect) {
+            const __m512d two = _mm512_set1_pd(2.0), sign = _mm512_set1_pd(-0.0);
+            z = _mm512_mask_sub_pd(z, reflect, _mm512_mul_pd(two, _mm512_sub_pd(lz, r)), z);
+            v[2] = _mm512_mask_xor_pd(v[2], reflect, v[2], sign);
+        }
+    }
+    _mm512_mask_storeu_pd(a.x + i, in, x);
+    _mm512_mask_storeu_pd(a.y + i, in, y);
+    _mm512_mask_storeu_pd(a.z + i, in, z);
+    // The skin criterion (drift_range).
+    __m512d q;
+    if (!a.exact) {
+        q = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(v[0], v[0]), _mm512_mul_pd(v[1], v[1])),
+                          _mm512_mul_pd(v[2], v[2]));
+        if (reflect) q = _mm512_set1_pd(INFINITY);
+    } else if (a.ref_x) {
+        const __m512d dx = min_image8(_mm512_sub_pd(x, _mm512_maskz_loadu_pd(in, a.ref_x + i)), a.lx);
+        const __m512d dy = min_image8(_mm512_sub_pd(y, _mm512_maskz_loadu_pd(in, a.ref_y + i)), a.ly);
+        const __m512d dz = _mm512_sub_pd(z, _mm512_maskz_loadu_pd(in, a.ref_z + i));
+        const __m512d hs = _mm512_maskz_loadu_pd(in, a.half_skin + i);
+        q = _mm512_sub_pd(_mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                                        _mm512_mul_pd(dz, dz)),
+                          _mm512_mul_pd(hs, hs));
+    } else {
+        return reflect;
+    }
+    m = _mm512_mask_max_pd(m, mobile, m, q);
+    return reflect;
+}
+
+// The drift's running maximum before the first grain (drift_range).
+SALTATION_INLINE __m512d drift_start(const KickDriftArgs& a) {
+    return _mm512_set1_pd(a.exact && !a.ref_x ? INFINITY : 0.0);
+}
+}  // namespace
+
 void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, double& drag_sum,
-                       double& ground_sum) {
+                       double& ground_sum, double& drift_max) {
     const GrainPassArgs a = args;  // a local copy: the stores cannot alias its fields
+    KickDriftArgs kd{};
+    if (a.drift) kd = *a.drift;
+    __m512d moved = drift_start(kd);  // the drift's maximum (kick_drift_avx512)
     const __m512d zero = _mm512_setzero_pd();
     const __m512d g = _mm512_set1_pd(a.gravity), visc = _mm512_set1_pd(a.viscous_damping);
     const __m512d neg_visc = _mm512_set1_pd(-a.viscous_damping);
@@ -198,6 +274,7 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
             for (unsigned m = hop; m; m &= m - 1) a.track_hop(a.system, i + __builtin_ctz(m));
             if (a.kick_next) {  // the next step's first half kick, as kick_drift_avx512 would do it
                 kick();
+                if (a.drift) drift8(kd, i, in, mobile, v, moved);  // and its drift
                 for (int c = 0; c < 3; ++c) {
                     _mm512_mask_storeu_pd(vel[c] + i, mobile, v[c]);
                     _mm512_mask_storeu_pd(omega[c] + i, mobile, w[c]);
@@ -210,35 +287,27 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
     for (const double d : lanes) drag_sum += d;
     _mm512_store_pd(lanes, ground);
     for (const double g : lanes) ground_sum += g;
+    if (a.drift) drift_max = _mm512_reduce_max_pd(moved);
 }
 
 double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
     const KickDriftArgs a = args;
-    const __m512d h = _mm512_set1_pd(a.half_dt), dt = _mm512_set1_pd(a.dt);
-    const __m512d zero = _mm512_setzero_pd();
-    const __m512d lx = _mm512_set1_pd(a.lx), ly = _mm512_set1_pd(a.ly), lz = _mm512_set1_pd(a.lz);
-    const __m512d two = _mm512_set1_pd(2.0), sign = _mm512_set1_pd(-0.0);
-    const __m256i one = _mm256_set1_epi32(1);
-    __m512d m = _mm512_set1_pd(a.exact && !a.ref_x ? INFINITY : 0.0);
+    const __m512d h = _mm512_set1_pd(a.half_dt);
+    __m512d m = drift_start(a);
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
         const __mmask8 in = lanes_below(count);
-        // The kick, every grain (a frozen one has 1/m = 1/I = 0 and stays at
-        // rest), unless the force pass did it.
-        __m512d hm = zero, hw = zero;
-        if (a.kick) {
-            hm = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_mass + i));
-            hw = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_inertia + i));
-        }
+        // The kick, every grain (a frozen one has 1/m = 1/I = 0 and stays at rest).
+        const __m512d hm = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_mass + i));
+        const __m512d hw = _mm512_mul_pd(h, _mm512_maskz_loadu_pd(in, a.inv_inertia + i));
         __m512d v[3];
         double* vel[3] = {a.vx, a.vy, a.vz};
         double* omega[3] = {a.wx, a.wy, a.wz};
         const double* force[3] = {a.fx, a.fy, a.fz};
         const double* torque[3] = {a.tx, a.ty, a.tz};
         for (int c = 0; c < 3; ++c) {
-            v[c] = _mm512_maskz_loadu_pd(in, vel[c] + i);
-            if (!a.kick) continue;
-            v[c] = _mm512_add_pd(v[c], _mm512_mul_pd(hm, _mm512_maskz_loadu_pd(in, force[c] + i)));
+            v[c] = _mm512_add_pd(_mm512_maskz_loadu_pd(in, vel[c] + i),
+                                 _mm512_mul_pd(hm, _mm512_maskz_loadu_pd(in, force[c] + i)));
             _mm512_mask_storeu_pd(omega[c] + i, in,
                                   _mm512_add_pd(_mm512_maskz_loadu_pd(in, omega[c] + i),
                                                 _mm512_mul_pd(hw, _mm512_maskz_loadu_pd(in, torque[c] + i))));
@@ -246,63 +315,8 @@ double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {
         // The drift, mobile grains only.
         const __m128i frozen8 = _mm_maskz_loadu_epi8(in, a.frozen + i);
         const __mmask8 mobile = in & _mm_cmpeq_epi8_mask(frozen8, _mm_setzero_si128());
-        __m512d x = _mm512_maskz_loadu_pd(in, a.x + i), y = _mm512_maskz_loadu_pd(in, a.y + i);
-        __m512d z = _mm512_maskz_loadu_pd(in, a.z + i);
-        x = _mm512_mask_add_pd(x, mobile, x, _mm512_mul_pd(dt, v[0]));
-        y = _mm512_mask_add_pd(y, mobile, y, _mm512_mul_pd(dt, v[1]));
-        z = _mm512_mask_add_pd(z, mobile, z, _mm512_mul_pd(dt, v[2]));
-        // periodic x (with the image count) and y
-        const __mmask8 x_hi = mobile & _mm512_cmp_pd_mask(x, lx, _CMP_GE_OQ);
-        const __mmask8 x_lo = mobile & ~x_hi & _mm512_cmp_pd_mask(x, zero, _CMP_LT_OQ);
-        x = _mm512_mask_sub_pd(x, x_hi, x, lx);
-        x = _mm512_mask_add_pd(x, x_lo, x, lx);
-        if (x_hi | x_lo) {
-            __m256i img = _mm256_maskz_loadu_epi32(in, a.image_x + i);
-            img = _mm256_mask_add_epi32(img, x_hi, img, one);
-            img = _mm256_mask_sub_epi32(img, x_lo, img, one);
-            _mm256_mask_storeu_epi32(a.image_x + i, in, img);
-        }
-        const __mmask8 y_hi = mobile & _mm512_cmp_pd_mask(y, ly, _CMP_GE_OQ);
-        const __mmask8 y_lo = mobile & ~y_hi & _mm512_cmp_pd_mask(y, zero, _CMP_LT_OQ);
-        y = _mm512_mask_sub_pd(y, y_hi, y, ly);
-        y = _mm512_mask_add_pd(y, y_lo, y, ly);
-        // specular top wall (DESIGN §2.3)
-        __mmask8 reflect = 0;
-        if (a.top_wall) {
-            const __m512d r = _mm512_maskz_loadu_pd(in, a.radius + i);
-            reflect = mobile & _mm512_cmp_pd_mask(_mm512_add_pd(z, r), lz, _CMP_GT_OQ) &
-                      _mm512_cmp_pd_mask(v[2], zero, _CMP_GT_OQ);
-            if (reflect) {
-                z = _mm512_mask_sub_pd(z, reflect, _mm512_mul_pd(two, _mm512_sub_pd(lz, r)), z);
-                v[2] = _mm512_mask_xor_pd(v[2], reflect, v[2], sign);
-            }
-        }
-        if (a.kick) {
-            for (int c = 0; c < 3; ++c) _mm512_mask_storeu_pd(vel[c] + i, in, v[c]);
-        } else if (reflect) {  // the drift changes only the reflected v_z
-            _mm512_mask_storeu_pd(a.vz + i, reflect, v[2]);
-        }
-        _mm512_mask_storeu_pd(a.x + i, in, x);
-        _mm512_mask_storeu_pd(a.y + i, in, y);
-        _mm512_mask_storeu_pd(a.z + i, in, z);
-        // The skin criterion (drift_range).
-        __m512d q;
-        if (!a.exact) {
-            q = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(v[0], v[0]), _mm512_mul_pd(v[1], v[1])),
-                              _mm512_mul_pd(v[2], v[2]));
-            if (reflect) q = _mm512_set1_pd(INFINITY);
-        } else if (a.ref_x) {
-            const __m512d dx = min_image8(_mm512_sub_pd(x, _mm512_maskz_loadu_pd(in, a.ref_x + i)), a.lx);
-            const __m512d dy = min_image8(_mm512_sub_pd(y, _mm512_maskz_loadu_pd(in, a.ref_y + i)), a.ly);
-            const __m512d dz = _mm512_sub_pd(z, _mm512_maskz_loadu_pd(in, a.ref_z + i));
-            const __m512d hs = _mm512_maskz_loadu_pd(in, a.half_skin + i);
-            q = _mm512_sub_pd(_mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
-                                            _mm512_mul_pd(dz, dz)),
-                              _mm512_mul_pd(hs, hs));
-        } else {
-            continue;
-        }
-        m = _mm512_mask_max_pd(m, mobile, m, q);
+        drift8(a, i, in, mobile, v, m);
+        for (int c = 0; c < 3; ++c) _mm512_mask_storeu_pd(vel[c] + i, in, v[c]);
     }
     return _mm512_reduce_max_pd(m);
 }

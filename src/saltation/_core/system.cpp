@@ -279,28 +279,40 @@ double System::drift_range(int lo, int hi, bool exact) {
     return m;
 }
 
-double System::kick_and_drift(bool kicked) {
-    const double h = 0.5 * params.dt;
+bool System::drift_is_exact() const {
     // While the bound on the motion since the list build is well below the
     // smallest half skin, the drift only tracks the largest speed: no grain
     // can have moved far enough to need a new list, and the displacements
     // need not be measured. Past 0.9 of it (room for rounding) they are,
     // every step, until the next build; the list is rebuilt on exactly the
     // same steps.
-    const double limit = 0.9 * neighbors.min_half_skin;
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
-    const bool exact = !(neighbors.moved_bound < limit) || !have_ref;
+    return !(neighbors.moved_bound < 0.9 * neighbors.min_half_skin) || !have_ref;
+}
+
+KickDriftArgs System::drift_args(bool exact) {
+    const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
     const double* ref = neighbors.ref_pos.data();
-    const KickDriftArgs kd{pos.data(), pos.data() + n, pos.data() + 2 * (size_t)n,
-                           vel.data(), vel.data() + n, vel.data() + 2 * (size_t)n,
-                           omega.data(), omega.data() + n, omega.data() + 2 * (size_t)n,
-                           force.data(), force.data() + n, force.data() + 2 * (size_t)n,
-                           torque.data(), torque.data() + n, torque.data() + 2 * (size_t)n,
-                           inv_mass.data(), inv_inertia.data(), radius.data(), frozen.data(),
-                           image_x.data(), have_ref ? ref : nullptr, have_ref ? ref + n : nullptr,
-                           have_ref ? ref + 2 * (size_t)n : nullptr, neighbors.half_skin.data(),
-                           h, params.dt, params.lx,
-                           params.ly, params.lz, params.top_wall, exact, !kicked};
+    return {pos.data(), pos.data() + n, pos.data() + 2 * (size_t)n,
+            vel.data(), vel.data() + n, vel.data() + 2 * (size_t)n,
+            omega.data(), omega.data() + n, omega.data() + 2 * (size_t)n,
+            force.data(), force.data() + n, force.data() + 2 * (size_t)n,
+            torque.data(), torque.data() + n, torque.data() + 2 * (size_t)n,
+            inv_mass.data(), inv_inertia.data(), radius.data(), frozen.data(),
+            image_x.data(), have_ref ? ref : nullptr, have_ref ? ref + n : nullptr,
+            have_ref ? ref + 2 * (size_t)n : nullptr, neighbors.half_skin.data(),
+            0.5 * params.dt, params.dt, params.lx, params.ly, params.lz, params.top_wall, exact};
+}
+
+double System::excess_after_drift(bool exact, double m) {
+    if (exact) return m;
+    neighbors.moved_bound += params.dt * std::sqrt(m);
+    return neighbors.moved_bound < 0.9 * neighbors.min_half_skin ? 0.0 : largest_excess();
+}
+
+double System::kick_and_drift() {
+    const bool exact = drift_is_exact();
+    const KickDriftArgs kd = drift_args(exact);
     const bool vector = vector_grain_pass();
     double m = 0.0;
 #pragma omp parallel reduction(max : m)
@@ -310,13 +322,11 @@ double System::kick_and_drift(bool kicked) {
         if (vector) {
             m = kick_drift_avx512(kd, lo, hi);
         } else {
-            if (!kicked) kick_range(h, lo, hi);
+            kick_range(0.5 * params.dt, lo, hi);
             m = drift_range(lo, hi, exact);
         }
     }
-    if (exact) return m;
-    neighbors.moved_bound += params.dt * std::sqrt(m);
-    return neighbors.moved_bound < limit ? 0.0 : largest_excess();
+    return excess_after_drift(exact, m);
 }
 
 double System::excess(int i) const {
@@ -550,6 +560,9 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
     const bool two_pass = last_overlaps_ >= 0 && 5 * last_overlaps_ < 3 * e;  // fewer than 60 %
     if (two_pass) overlap_list_.resize(e);
     const double kick_h = finish_step ? 0.5 * params.dt : 0.0;  // the second half kick
+    // With the next step's first half kick, also its drift (grain_pass.hpp).
+    const bool drift_exact = kick_next && drift_is_exact();
+    const KickDriftArgs drift = drift_args(drift_exact);
     // The AVX-512 variant sums the grains 8 at a time (grain_pass.hpp).
     const bool vector_grains = vector_grain_pass();
     constexpr int kParts = NeighborList::kPartitions;
@@ -568,13 +581,14 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
                                frozen.data(), airborne.data(), contacts.data(), floor_history.data(),
                                kParts, part_rows, part_lo, part_hi, params.gravity,
                                params.viscous_damping, params.floor, update_history,
-                               kick_h, kick_next,
+                               kick_h, kick_next, kick_next ? &drift : nullptr,
                                wind_on ? drag_rx_.data() : nullptr, drag_fac_.data(),
                                drag_cell_.data(), cp.kn, cp.kt, cp.mu, dt, damping_law_, this,
                                &System::track_hop_of};
     int64_t overlaps = 0;
+    double moved = 0.0;  // the drift's result (kick_and_drift)
     const int64_t pass = ++force_pass_;
-#pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps)
+#pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps) reduction(max : moved)
     {
         const int tid = thread_id(), nth = num_threads();
         int lo, hi;  // this thread's grains in phase 2
@@ -623,13 +637,16 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
             if (hist) wind.hist_top[tid] = top;
         }
         if (vector_grains) {
-            sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum);
-        } else if (wind_on) {
-            sum_forces<true>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
+            sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum, moved);
         } else {
-            sum_forces<false>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
+            if (wind_on)
+                sum_forces<true>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
+            else
+                sum_forces<false>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
+            if (kick_next) moved = drift_range(lo, hi, drift_exact);
         }
     }
+    if (kick_next) next_excess_ = excess_after_drift(drift_exact, moved);
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;
     last_overlaps_ = overlaps;
@@ -648,7 +665,7 @@ void System::advance(int64_t n_steps) {
     // velocities) and after the last.
     bool kicked = false;
     for (int64_t s = 0; s < n_steps; ++s) {
-        rebuild_if_moved(kick_and_drift(kicked));
+        rebuild_if_moved(kicked ? next_excess_ : kick_and_drift());
         const int64_t step = steps + 1;  // the number of this step
         const bool bed_height = params.wind.enabled && step % params.wind.bed_height_period == 0;
         const bool scalars = step % mp.sample_period == 0, profiles = step % mp.profile_period == 0;

@@ -7,6 +7,7 @@
 
 #include "aligned.hpp"
 #include "contact.hpp"
+#include "grain_pass.hpp"  // KickDriftArgs
 #include "neighbors.hpp"
 #include "pair_kernel.hpp"
 #include "measure.hpp"
@@ -112,9 +113,15 @@ private:
     // (clock, second half kick, hop tracking); kick_next then also does the
     // next step's first half kick.
     void compute_forces(bool update_history, bool finish_step, bool kick_next);
-    // First half kick (unless the last force pass did it: kicked) and drift;
-    // returns the largest excess (m^2, > 0: rebuild the list).
-    double kick_and_drift(bool kicked);
+    // First half kick and drift (unless the last force pass did them, with
+    // kick_next); returns the largest excess (m^2, > 0: rebuild the list).
+    double kick_and_drift();
+    // Whether the drift measures each grain's displacement (else the largest speed),
+    // the drift's arguments, and its result turned into the largest excess.
+    bool drift_is_exact() const;
+    KickDriftArgs drift_args(bool exact);
+    double excess_after_drift(bool exact, double m);
+    double next_excess_ = 0.0;  // that of the drift done by the last force pass (kick_next)
     template <bool kWind>
     void sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next, double* hist,
                     double& drag_sum, double& ground_sum);
