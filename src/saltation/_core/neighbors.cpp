@@ -84,7 +84,6 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     bucket_of_.resize(n);
     bucket_start_.assign(buckets + 1, 0);
     bucket_items_.resize(n);
-    slot_of_.resize(n);
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) {
         int ix = std::min(g.nx - 1, std::max(0, (int)std::floor(x[i] / g.cx)));
@@ -110,7 +109,6 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         for (int i = 0; i < n; ++i) {
             const int32_t s = fill[bucket_of_[i]]++;
             bucket_items_[s] = i;
-            slot_of_[i] = s;
             sorted_cell_[s] = cell_of_[i];
             sorted_kind_[s] = (frozen[i] ? kSlotFrozen : 0) | (is_wide(i) ? kSlotWide : 0);
             px[s] = x[i];
@@ -288,11 +286,11 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         }
     };
 
-    // One search: each thread takes a contiguous range of grains (in a bed
-    // stored in order, neighbouring grains share cells), buffers their
-    // candidates and counts them per grain; after the prefix sum it copies
-    // them into the CSR list, each grain's wide pairs after them, and
-    // carries the history of pairs that were already listed.
+    // One search: each thread takes a contiguous range of the bucket order
+    // (neighbouring grains share cells), buffers its candidates and counts
+    // them per grain; after the prefix sum it copies them into the CSR list,
+    // each grain's wide pairs after them, and carries the history of pairs
+    // that were already listed.
     start.assign(n + 1, 0);
 #ifdef _OPENMP
     const int max_threads = omp_get_max_threads();
@@ -307,9 +305,6 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
 #else
         const int tid = 0, nth = 1;
 #endif
-        // Grains [lo, hi) in index order, so that each thread writes its own
-        // range of the list (in bucket order the threads' grains interleave
-        // in index, and their writes share cache lines).
         const int lo = (int)((int64_t)n * tid / nth), hi = (int)((int64_t)n * (tid + 1) / nth);
         // The thread's buffer, moved to its own stack: the headers of the
         // buffers in thread_buffer_ share cache lines, and appending to a
@@ -318,8 +313,8 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         buf.swap(thread_buffer_[tid]);
         buf.clear();
         Stencil stencil;
-        for (int i = lo; i < hi; ++i) {
-            const int si = slot_of_[i];
+        for (int si = lo; si < hi; ++si) {
+            const int i = bucket_items_[si];
             if (sorted_kind_[si]) continue;  // frozen: no list; wide: its pairs are in wide_pairs
             const size_t before = buf.size();
             find_candidates(si, stencil, buf);
@@ -334,7 +329,8 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             history.assign(3 * e, 0.0);
         }
         size_t p = 0;
-        for (int i = lo; i < hi; ++i) {
+        for (int si = lo; si < hi; ++si) {
+            const int i = bucket_items_[si];
             if (frozen[i]) continue;
             const int64_t wide_first = start[i + 1] - (wide_start[i + 1] - wide_start[i]);
             for (int64_t k = start[i]; k < wide_first; ++k) set_entry(i, k, buf[p++]);
@@ -446,7 +442,7 @@ size_t NeighborList::memory_bytes() const {
                sizeof(double) +
            owner.capacity() * sizeof(int32_t) + to_frozen.capacity() +
            cell_of_.capacity() * sizeof(int64_t) + bucket_of_.capacity() * sizeof(uint32_t) +
-           (bucket_start_.capacity() + bucket_items_.capacity() + slot_of_.capacity()) * sizeof(int32_t) +
+           (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +
            sorted_pos_.capacity() * sizeof(double) + sorted_cell_.capacity() * sizeof(int64_t) +
            sorted_kind_.capacity() +
            old_start_.capacity() * sizeof(int64_t) + old_index_.capacity() * sizeof(int32_t) +

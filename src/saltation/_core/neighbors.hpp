@@ -123,7 +123,6 @@ private:
     std::vector<int64_t> cell_of_;
     std::vector<uint32_t> bucket_of_;
     std::vector<int32_t> bucket_start_, bucket_items_;  // bucket_items_: grains in bucket order
-    std::vector<int32_t> slot_of_;                       // each grain's place in bucket order
     std::vector<double> sorted_pos_;                     // x, y, z, reach (r + h) blocks in bucket order
     std::vector<int64_t> sorted_cell_;                   // cell id in bucket order
     std::vector<uint8_t> sorted_kind_;                   // kSlotFrozen | kSlotWide flags in bucket order
