@@ -111,3 +111,19 @@ def test_run_restores_the_storage_order(monkeypatch, tmp_path):
     })
     simulation.run(scn, progress=False)
     assert restored == [True] * 4
+
+
+def test_grains_added_after_a_reorder_come_last(rough_bed):
+    """add_grains appends: the new grains get the next indices, whatever
+    order the earlier ones are stored in, and the run goes on."""
+    bed, params = rough_bed
+    s = bed.system(params)
+    before = s.positions
+    s.store_in_order(np.random.default_rng(5).permutation(s.n).astype(np.int32))
+    lx, ly = params.lx, params.ly
+    new = np.array([[0.3 * lx, 0.5 * ly, 0.9 * params.lz], [0.7 * lx, 0.5 * ly, 0.9 * params.lz]])
+    s.add_grains(new, np.zeros((2, 3)), np.full(2, bed.radii.max()), bed.density)
+    assert np.array_equal(s.positions[: len(before)], before)
+    assert np.array_equal(s.positions[len(before):], new)
+    s.advance(200)
+    assert np.all(s.positions[len(before):, 2] < new[:, 2])  # falling
