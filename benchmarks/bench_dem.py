@@ -46,7 +46,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # no idle BLAS threads besid
 import numpy as np
 
 from saltation import _core, lammps_peer
-from saltation.bed import PHI_REF, prepare_bed, storage_order
+from saltation.bed import poured_depth, prepare_bed, storage_order
 from saltation.engine import make_system, system_params, zeta_from_restitution
 from saltation.scenario import Bed, Box, Scenario
 from states import saltating_state, system_from_state
@@ -116,8 +116,7 @@ def in_storage_order(big: dict) -> dict:
     """The per-grain arrays of a tiled state in the order a pour of the big
     box stores its grains (bed.storage_order: columns), not tile by tile."""
     lx, ly, _ = BIG.lengths()
-    depth = np.sum(4 / 3 * np.pi * big["radii"] ** 3) / (PHI_REF * lx * ly)
-    o = storage_order(big["pos"], lx, ly, depth, BIG.grains.d_largest)
+    o = storage_order(big["pos"], lx, ly, poured_depth(BIG, len(big["radii"])), BIG.grains.d_largest)
     return {k: v if k == "tau_p" else v[o] for k, v in big.items()}
 
 

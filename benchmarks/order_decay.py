@@ -36,16 +36,10 @@ def seconds_per_particle_step(s: _core.System, threads: int) -> float:
     return best_of_three(s, 2000)
 
 
-STATE = ("pos", "vel", "omega", "force", "torque", "floor_history", "image_x", "nl_start", "nl_index",
-         "nl_history", "nl_ref_pos", "nl_half_skin")
-
-
 def resorted(s: _core.System, params, scn, depth: float, density: float) -> _core.System:
     """An exact copy of s, its grains then stored in column order again."""
-    st = s.get_state()
     t = make_system(params, s.positions, s.radii, density, s.frozen)
-    t.set_state(*(st[k] for k in STATE), st["time_steps"], st["h0"], st["ground_height"],
-                grain_id=st["grain_id"])
+    t.set_state(**s.get_state())
     t.set_tau_p(s.wind_nodes_tau_p)
     assert restore_storage_order(t, scn, depth)
     return t

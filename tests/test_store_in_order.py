@@ -12,8 +12,6 @@ from saltation.scenario import Bed, Box, Ground, Scenario, scenario_from_dict
 
 GETTERS = ("positions", "velocities", "angular_velocities", "forces", "contacts", "radii", "masses",
            "frozen")
-STATE = ("pos", "vel", "omega", "force", "torque", "floor_history", "image_x", "nl_start", "nl_index",
-         "nl_history", "nl_ref_pos", "nl_half_skin")
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +67,7 @@ def test_saved_state_keeps_the_order(rough_bed):
     a.store_in_order(np.random.default_rng(3).permutation(a.n).astype(np.int32))
     st = a.get_state()
     b = bed.system(params)
-    b.set_state(*(st[k] for k in STATE), st["time_steps"], st["h0"], st["ground_height"],
-                grain_id=st["grain_id"])
+    b.set_state(**st)
     for s in (a, b):
         s.advance(500)
     for name in GETTERS:

@@ -149,10 +149,7 @@ def test_drag_histograms_follow_the_thread_count():
         _core.set_num_threads(threads)
         s.advance(500)
         fresh = blown_grains(threads)
-        fresh.set_state(*(st[k] for k in ("pos", "vel", "omega", "force", "torque", "floor_history",
-                                          "image_x", "nl_start", "nl_index", "nl_history",
-                                          "nl_ref_pos", "nl_half_skin", "time_steps", "h0",
-                                          "ground_height")))
+        fresh.set_state(**st)
         fresh.set_tau_p(tau_p)
         fresh.advance(500)
         assert np.array_equal(s.positions, fresh.positions)

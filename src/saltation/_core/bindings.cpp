@@ -262,7 +262,8 @@ NB_MODULE(_core, m) {
             return d;
         }, "Return the running sums since the last call (see measure.hpp) and reset them.")
         // --- exact state, for bit-for-bit save and load: arrays in slot order,
-        // and grain_id, the original index of the grain in each slot ---
+        // and grain_id, the original index of the grain in each slot; the
+        // keys of get_state are the arguments of set_state (set_state(**st)) ---
         .def("get_state", [](const System& s) {
             nb::dict d;
             std::vector<int32_t> ids(s.n);
@@ -292,7 +293,7 @@ NB_MODULE(_core, m) {
                              const In1<double>& torque, const In1<double>& floor_history,
                              const In1<int32_t>& image_x, const In1<int64_t>& nl_start,
                              const In1<int32_t>& nl_index, const In1<double>& nl_history,
-                             const In1<double>& nl_ref_pos, const In1<double>& nl_half_skin, int64_t steps,
+                             const In1<double>& nl_ref_pos, const In1<double>& nl_half_skin, int64_t time_steps,
                              double h0, double ground_height,
                              std::optional<In1<int32_t>> grain_id) {
             if (grain_id) {  // first the grains into those slots, then their state
@@ -318,14 +319,14 @@ NB_MODULE(_core, m) {
             std::vector<double> h;
             assign(h, nl_half_skin, (size_t)s.n, "nl_half_skin");
             s.neighbors.set_half_skin(s.n, h.data(), s.frozen.data());
-            s.steps = steps;
-            s.time = steps * s.params.dt;
+            s.steps = time_steps;
+            s.time = time_steps * s.params.dt;
             s.wind.h0 = h0;
             s.wind.ground_height = ground_height;
             s.wind.reset_profile();
             s.neighbors.index_pairs(s.n, s.frozen.data());
             s.fill_pair_coefficients();
         }, "pos"_a, "vel"_a, "omega"_a, "force"_a, "torque"_a, "floor_history"_a, "image_x"_a,
-           "nl_start"_a, "nl_index"_a, "nl_history"_a, "nl_ref_pos"_a, "nl_half_skin"_a, "steps"_a,
+           "nl_start"_a, "nl_index"_a, "nl_history"_a, "nl_ref_pos"_a, "nl_half_skin"_a, "time_steps"_a,
            "h0"_a, "ground_height"_a, "grain_id"_a = nb::none());
 }

@@ -279,15 +279,19 @@ double System::drift_range(int lo, int hi, bool exact) {
     return m;
 }
 
-bool System::drift_is_exact() const {
+double System::unmeasured_motion_limit() const {
     // While the bound on the motion since the list build is well below the
     // smallest half skin, the drift only tracks the largest speed: no grain
     // can have moved far enough to need a new list, and the displacements
     // need not be measured. Past 0.9 of it (room for rounding) they are,
     // every step, until the next build; the list is rebuilt on exactly the
     // same steps.
+    return 0.9 * neighbors.min_half_skin;
+}
+
+bool System::drift_is_exact() const {
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
-    return !(neighbors.moved_bound < 0.9 * neighbors.min_half_skin) || !have_ref;
+    return !(neighbors.moved_bound < unmeasured_motion_limit()) || !have_ref;
 }
 
 KickDriftArgs System::drift_args(bool exact) {
@@ -307,7 +311,7 @@ KickDriftArgs System::drift_args(bool exact) {
 double System::excess_after_drift(bool exact, double m) {
     if (exact) return m;
     neighbors.moved_bound += params.dt * std::sqrt(m);
-    return neighbors.moved_bound < 0.9 * neighbors.min_half_skin ? 0.0 : largest_excess();
+    return neighbors.moved_bound < unmeasured_motion_limit() ? 0.0 : largest_excess();
 }
 
 double System::kick_and_drift() {

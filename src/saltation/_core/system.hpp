@@ -119,6 +119,7 @@ private:
     // Whether the drift measures each grain's displacement (else the largest speed),
     // the drift's arguments, and its result turned into the largest excess.
     bool drift_is_exact() const;
+    double unmeasured_motion_limit() const;  // m: the bound on the motion below which it is not measured
     KickDriftArgs drift_args(bool exact);
     double excess_after_drift(bool exact, double m);
     double next_excess_ = 0.0;  // that of the drift done by the last force pass (kick_next)
