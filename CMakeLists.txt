@@ -23,10 +23,12 @@ target_link_libraries(_core PRIVATE OpenMP::OpenMP_CXX)
 install(TARGETS _core LIBRARY DESTINATION saltation)
 # The kernels rely on hardware gathers and 512-bit vectors, which GCC's generic
 # tuning avoids; tuning changes instruction choice only, so the baseline clone
-# still runs on any x86-64 (see drag_kernel.cpp).
+# still runs on any x86-64 (see drag_kernel.cpp). The drag's clones fuse no
+# multiply-adds, so every clone, and the AVX-512 grain pass, gives the
+# baseline's drag bit for bit.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set_source_files_properties(src/saltation/_core/drag_kernel.cpp
-    PROPERTIES COMPILE_OPTIONS "-mtune=icelake-server;-mprefer-vector-width=512")
+    PROPERTIES COMPILE_OPTIONS "-mtune=icelake-server;-mprefer-vector-width=512;-ffp-contract=off")
   # The AVX-512 and AVX2 pair kernels, each called only on CPUs that have it
   # (pair_kernel.cpp).
   target_sources(_core PRIVATE src/saltation/_core/pair_kernel_avx512.cpp

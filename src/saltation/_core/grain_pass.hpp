@@ -30,6 +30,17 @@ struct KickDriftArgs {
     bool exact;  // return the largest excess (System::excess), else the largest squared speed
 };
 
+// The wind's drag (Eq. 1) on each grain: its wind cell (Wind::cell_of), u
+// there, v_x - u and the drag factor (drag_factor).
+struct DragArgs {
+    const double *a, *k;  // drag coefficients per grain (DragCoefficients)
+    double h0, dz;        // m: the bed height and the wind grid's spacing (Wind)
+    int cells;            // of the wind grid
+    // Back into System: u (m/s) at height z (m) in cell c >= 0 (Wind::velocity_in).
+    const void* system;
+    double (*velocity)(const void* system, double z, int cell);
+};
+
 struct GrainPassArgs {
     // Grain state, SoA blocks (m, kg, m/s, rad/s, N, N m; 1/kg, 1/(kg m^2)).
     const double *z, *mass, *radius, *inv_mass, *inv_inertia;
@@ -55,11 +66,9 @@ struct GrainPassArgs {
     // each grain drifts right after that kick, as kick_drift_avx512 would
     // drift it, and the pass returns what that would (drift_max).
     const KickDriftArgs* drift;
-    // The wind (System::prepare_drag): v_x - u(z) (m/s) and the drag factor
-    // (kg/s) per grain, and the wind cell of each grain (-1 below h0);
-    // drag_rx null without wind.
-    const double *drag_rx, *drag_fac;
-    const int32_t* drag_cell;
+    // The wind, or null: none. The pass computes each grain's drag as
+    // System::prepare_drag and drag_factors do (Eq. 1).
+    const DragArgs* wind;
     // The floor contact (System::floor_contact): the contact law's constants,
     // the history increment's time step (s; 0: not advanced), and the
     // damping, of m_eff = the grain's mass.
@@ -82,11 +91,13 @@ inline double kick_drift_avx512(const KickDriftArgs&, int, int) { std::abort(); 
 // in sum (i - lo) % 8) added in order at the end, like sum_forces; with
 // hist (feedback steps), each grain's x-drag is added to hist[its cell];
 // with a.drift, drift_max is set to the drift's result (else left alone).
+// Returns the highest wind cell of a grain (-1: none, or no wind), as
+// System::prepare_drag.
 #ifdef SALTATION_AVX512_KERNEL
-void sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, double* hist, double& drag,
-                       double& ground, double& drift_max);
+int sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, double* hist, double& drag,
+                      double& ground, double& drift_max);
 #else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
-inline void sum_forces_avx512(const GrainPassArgs&, int, int, double*, double&, double&, double&) {
+inline int sum_forces_avx512(const GrainPassArgs&, int, int, double*, double&, double&, double&) {
     std::abort();
 }
 #endif

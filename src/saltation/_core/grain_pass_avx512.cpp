@@ -129,10 +129,56 @@ SALTATION_INLINE __mmask8 drift8(const KickDriftArgs& a, int i, __mmask8 in, __m
 SALTATION_INLINE __m512d drift_start(const KickDriftArgs& a) {
     return _mm512_set1_pd(a.exact && !a.ref_x ? INFINITY : 0.0);
 }
+
+// cbrt_nonneg (wind.hpp) of each lane, its operations in its order.
+SALTATION_INLINE v8d cbrt_nonneg8(v8d x) {
+    const v8u b = (v8u)x;
+    v8u third = b >> 2;
+    for (int t = 2; t <= 11; ++t) third += b >> (2 * t);
+    v8d r = (v8d)(0x553EF0FF289DD796ULL - third);
+    for (int step = 0; step < 4; ++step) r *= (4.0 - x * r * r * r) * (1.0 / 3.0);
+    return x * r * r;
+}
+
+// The drag of grains i..i+7 (Eq. 1), as System::prepare_drag and
+// drag_factors: rx = v_x - u(z) and the factor k (a + |v_r|^(2/3))^(3/2)
+// (drag_factor); cell: each grain's wind cell (Wind::cell_of, -1 below h0).
+// u(z) comes back from System for the lanes in `wanted` above h0.
+struct Drag8 {
+    __m512d rx, factor;
+    __m256i cell;
+};
+SALTATION_INLINE Drag8 drag8(const DragArgs& w, int i, __mmask8 in, __mmask8 wanted, __m512d z,
+                             __m512d vx, __m512d vy, __m512d vz) {
+    const __m512d zero = _mm512_setzero_pd();
+    const __m512d zr = _mm512_sub_pd(z, _mm512_set1_pd(w.h0));
+    const __mmask8 above = in & _mm512_cmp_pd_mask(zr, zero, _CMP_GT_OQ);
+    __m256i cell = _mm256_set1_epi32(-1);
+    __m512d u = zero;
+    if (above) {
+        const __m512d k = _mm512_maskz_div_pd(above, zr, _mm512_set1_pd(w.dz));
+        const __mmask8 inside = above & _mm512_cmp_pd_mask(k, _mm512_set1_pd((double)w.cells), _CMP_LT_OQ);
+        cell = _mm256_mask_mov_epi32(cell, above, _mm256_set1_epi32(w.cells - 1));
+        cell = _mm256_mask_mov_epi32(cell, inside, _mm512_cvttpd_epi32(k));
+        alignas(64) double zs[8], us[8];
+        alignas(32) int32_t cs[8];
+        _mm512_store_pd(zs, z);
+        _mm256_store_si256((__m256i*)cs, cell);
+        for (unsigned m = above & wanted; m; m &= m - 1) {
+            const int l = __builtin_ctz(m);
+            us[l] = w.velocity(w.system, zs[l], cs[l]);
+        }
+        u = _mm512_maskz_load_pd(above & wanted, us);
+    }
+    const v8d rx = (v8d)_mm512_sub_pd(vx, u), y = (v8d)vy, zz = (v8d)vz;
+    const v8d s = (v8d)_mm512_maskz_loadu_pd(in, w.a + i) + cbrt_nonneg8(rx * rx + y * y + zz * zz);
+    const v8d factor = (v8d)_mm512_maskz_loadu_pd(in, w.k + i) * s * (v8d)_mm512_sqrt_pd((__m512d)s);
+    return {(__m512d)rx, (__m512d)factor, cell};
+}
 }  // namespace
 
-void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, double& drag_sum,
-                       double& ground_sum, double& drift_max) {
+int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, double& drag_sum,
+                      double& ground_sum, double& drift_max) {
     const GrainPassArgs a = args;  // a local copy: the stores cannot alias its fields
     KickDriftArgs kd{};
     if (a.drift) kd = *a.drift;
@@ -143,6 +189,7 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
     const __m512d kick_h = _mm512_set1_pd(a.kick_h);
     const __m512d sign = _mm512_set1_pd(-0.0);  // xor: exact negation, as unary minus
     __m512d ground = zero, drag = zero;  // lane l: the grains lo + l + 8k (sum_forces)
+    __m256i top = _mm256_set1_epi32(-1);  // the highest wind cell, per lane
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
         const __mmask8 in = lanes_below(count);
@@ -179,20 +226,25 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
             vi = _mm512_maskz_div_pd(mobile, visc, _mm512_maskz_loadu_pd(in, a.inv_inertia + i));
         const __m512d nvi = _mm512_xor_pd(vi, sign);
         __m512d t[3] = {_mm512_mul_pd(nvi, wx), _mm512_mul_pd(nvi, wy), _mm512_mul_pd(nvi, wz)};
-        if (a.drag_rx) {
+        if (a.wind) {
             // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
-            const __m512d fac = _mm512_maskz_loadu_pd(in, a.drag_fac + i);
-            const __m512d dx = _mm512_mul_pd(_mm512_xor_pd(fac, sign), _mm512_maskz_loadu_pd(in, a.drag_rx + i));
+            const Drag8 d8 = drag8(*a.wind, i, in, mobile, _mm512_maskz_loadu_pd(in, a.z + i), vx, vy, vz);
+            top = _mm256_max_epi32(top, d8.cell);
+            const __m512d fac = d8.factor;
+            const __m512d dx = _mm512_mul_pd(_mm512_xor_pd(fac, sign), d8.rx);
             f[0] = _mm512_add_pd(f[0], dx);
             f[1] = _mm512_sub_pd(f[1], _mm512_mul_pd(fac, vy));
             f[2] = _mm512_sub_pd(f[2], _mm512_mul_pd(fac, vz));
             drag = _mm512_mask_add_pd(drag, mobile, drag, dx);
-            if (hist) {  // in grain order, as the scalar pass adds them
+            const __mmask8 binned = mobile & _mm256_cmpgt_epi32_mask(d8.cell, _mm256_set1_epi32(-1));
+            if (hist && binned) {  // in grain order, as the scalar pass adds them
                 alignas(64) double d[8];
+                alignas(32) int32_t c[8];
                 _mm512_store_pd(d, dx);
-                for (unsigned m = mobile; m; m &= m - 1) {
-                    const int l = __builtin_ctz(m), c = a.drag_cell[i + l];
-                    if (c >= 0) hist[c] += d[l];
+                _mm256_store_si256((__m256i*)c, d8.cell);
+                for (unsigned m = binned; m; m &= m - 1) {
+                    const int l = __builtin_ctz(m);
+                    hist[c[l]] += d[l];
                 }
             }
         }
@@ -288,6 +340,11 @@ void sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, 
     _mm512_store_pd(lanes, ground);
     for (const double g : lanes) ground_sum += g;
     if (a.drift) drift_max = _mm512_reduce_max_pd(moved);
+    alignas(32) int32_t tops[8];
+    _mm256_store_si256((__m256i*)tops, top);
+    int highest = -1;
+    for (const int t : tops) highest = t > highest ? t : highest;
+    return highest;
 }
 
 double kick_drift_avx512(const KickDriftArgs& args, int lo, int hi) {

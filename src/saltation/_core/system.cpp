@@ -102,9 +102,8 @@ void System::resize_per_grain() {
     inv_inertia.resize(n);
     drag_a_.resize(n);
     drag_k_.resize(n);
-    drag_rx_.resize(params.wind.enabled ? n : 0);
-    drag_fac_.resize(params.wind.enabled ? n : 0);
-    drag_cell_.resize(params.wind.enabled ? n : 0);
+    for (auto* v : {&drag_rx_, &drag_fac_}) AlignedVector<double>().swap(*v);  // made when needed
+    AlignedVector<int32_t>().swap(drag_cell_);
     for (int i = 0; i < n; ++i) {
         // I = m d^2 / 10 (solid sphere, DESIGN §2.1)
         const double d = 2.0 * radius[i];
@@ -577,6 +576,13 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
         part_lo[p] = neighbors.partitions[p].lo;
         part_hi[p] = neighbors.partitions[p].hi;
     }
+    const DragArgs drag{drag_a_.data(), drag_k_.data(), wind.h0, params.wind.dz, wind.cells(), this,
+                        &System::wind_velocity_of};
+    if (wind_on && !vector_grains) {  // the scalar pass's (prepare_drag)
+        drag_rx_.resize(n);
+        drag_fac_.resize(n);
+        drag_cell_.resize(n);
+    }
     const GrainPassArgs grains{z, mass.data(), radius.data(), inv_mass.data(), inv_inertia.data(),
                                vel.data(), vel.data() + n, vel.data() + 2 * (size_t)n,
                                omega.data(), omega.data() + n, omega.data() + 2 * (size_t)n,
@@ -586,8 +592,7 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
                                kParts, part_rows, part_lo, part_hi, params.gravity,
                                params.viscous_damping, params.floor, update_history,
                                kick_h, kick_next, kick_next ? &drift : nullptr,
-                               wind_on ? drag_rx_.data() : nullptr, drag_fac_.data(),
-                               drag_cell_.data(), cp.kn, cp.kt, cp.mu, dt, damping_law_, this,
+                               wind_on ? &drag : nullptr, cp.kn, cp.kt, cp.mu, dt, damping_law_, this,
                                &System::track_hop_of};
     int64_t overlaps = 0;
     double moved = 0.0;  // the drift's result (kick_and_drift)
@@ -636,13 +641,14 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
             hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
             std::fill(hist, hist + wind.hist_top[tid] + 1, 0.0);
         }
-        if (wind_on) {
-            const int top = prepare_drag(lo, hi, hist != nullptr);
-            if (hist) wind.hist_top[tid] = top;
-        }
         if (vector_grains) {
-            sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum, moved);
+            const int top = sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum, moved);
+            if (hist) wind.hist_top[tid] = top;
         } else {
+            if (wind_on) {
+                const int top = prepare_drag(lo, hi, hist != nullptr);
+                if (hist) wind.hist_top[tid] = top;
+            }
             if (wind_on)
                 sum_forces<true>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
             else
@@ -682,6 +688,10 @@ void System::advance(int64_t n_steps) {
 }
 
 void System::track_hop_of(void* system, int i) { static_cast<System*>(system)->track_hop(i); }
+
+double System::wind_velocity_of(const void* system, double z, int cell) {
+    return static_cast<const System*>(system)->wind.velocity_in(z, cell);
+}
 
 void System::track_hop(int i) {
     // A hop starts when a grain loses its last contact and ends when it makes

@@ -129,6 +129,8 @@ private:
     ContactForce floor_contact(int i, double overlap, bool update_history);
     // track_hop as a callback of the vectorised per-grain pass (grain_pass.hpp).
     static void track_hop_of(void* system, int i);
+    // Wind::velocity_in, the same way (DragArgs).
+    static double wind_velocity_of(const void* system, double z, int cell);
     void kick_range(double half_dt, int lo, int hi);
     double drift_range(int lo, int hi, bool exact);
     // Excess (m^2) of grain i: its squared displacement since the last list
@@ -143,7 +145,8 @@ private:
     void track_hop(int i);
     void resize_per_grain();
     AlignedVector<double> drag_a_, drag_k_;  // per-grain drag coefficients (Eq. 1)
-    // Per grain, wind on only: v_x - u(z) and the drag factor of the last force pass.
+    // Per grain, for the scalar pass with the wind only (the vector pass keeps
+    // them in registers): v_x - u(z) and the drag factor of the last force pass.
     AlignedVector<double> drag_rx_, drag_fac_;
     AlignedVector<int32_t> drag_cell_;  // wind cell of each grain (-1 below h0), feedback steps
     int prepare_drag(int lo, int hi, bool cells);  // the highest cell of a grain (-1: none)
