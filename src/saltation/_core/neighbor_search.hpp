@@ -22,7 +22,8 @@ struct CandidateArgs {
 // Writes to out, in slot order, the grain of every slot s in the ranges
 // [begin[c], end[c]) of the runs of cells first[c]..last[c] (c < runs) that
 // lies in one of those cells, is within reach_i + reach_j of the grain in slot si and is, for
-// the half list, a mobile j > i or any frozen j, and not wide. Returns how many.
+// the half list, a mobile j > i or any frozen j, and not wide. Returns how
+// many. out must have room for 8 more than the slots of the ranges.
 #ifdef SALTATION_AVX512_KERNEL
 int64_t find_candidates_avx512(const CandidateArgs& a, int si, const int64_t* first,
                                const int64_t* last, const int32_t* begin, const int32_t* end,

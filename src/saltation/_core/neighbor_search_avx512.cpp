@@ -41,7 +41,9 @@ int64_t find_candidates_avx512(const CandidateArgs& args, int si, const int64_t*
             const __m512d r2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
                                              _mm512_mul_pd(dz, dz));
             const __mmask8 keep = same_cell & wanted & _mm512_cmp_pd_mask(r2, _mm512_mul_pd(rc, rc), _CMP_LT_OQ);
-            _mm256_mask_compressstoreu_epi32(out + kept, keep, j);
+            // Compressed in a register and stored whole (out has 8 slots to
+            // spare): the compressing store to memory is several times slower.
+            _mm256_storeu_si256((__m256i*)(out + kept), _mm256_maskz_compress_epi32(keep, j));
             kept += __builtin_popcount(keep);
         }
     }

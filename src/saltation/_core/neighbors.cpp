@@ -198,13 +198,14 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         size_t slots = 0;
         for (int c = 0; c < st.count; ++c) slots += st.end[c] - st.begin[c];
         size_t kept = out.size();
-        out.resize(kept + slots);  // room for every slot; trimmed to the kept ones
-        int32_t* dst = out.data();
         if (vector) {  // the same test 8 slots at a time (neighbor_search.hpp)
+            out.resize(kept + slots + 8);
             out.resize(kept + find_candidates_avx512(ca, si, st.first, st.last, st.begin, st.end,
-                                                     st.count, dst + kept));
+                                                     st.count, out.data() + kept));
             return;
         }
+        out.resize(kept + slots);  // room for every slot; trimmed to the kept ones
+        int32_t* dst = out.data();
         for (int c = 0; c < st.count; ++c) {
             const int64_t first = st.first[c], last = st.last[c];
             for (int32_t s = st.begin[c]; s < st.end[c]; ++s) {
