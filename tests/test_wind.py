@@ -137,6 +137,26 @@ def test_profile_above_the_grains_continues_the_integral():
     np.testing.assert_allclose(u, ref, rtol=1e-12)
 
 
+def test_feedback_does_not_depend_on_the_thread_count():
+    """The grains' drag is binned into the profile's histogram in grain
+    order whatever the thread count, so a run under the wind's feedback is
+    the same on 1 and 2 threads, tau_p to the bit. (With one histogram per
+    thread summed at the end, tau_p differed in its last bits after 3 000
+    steps of these 200 grains, which the two threads' grains share cells of.)"""
+    runs = []
+    for threads in (1, 2):
+        _core.set_num_threads(threads)
+        rng = np.random.default_rng(3)
+        pos = np.column_stack([rng.uniform(0, 10 * D_M, 200), rng.uniform(0, 10 * D_M, 200),
+                               rng.uniform(2 * D_M, 30 * D_M, 200)])
+        s = system(wind_params(), pos, np.full(200, D_M))
+        s.advance(3000)
+        runs.append((s.wind_nodes_tau_p, s.positions))
+    assert np.abs(runs[0][0]).max() > 0
+    assert np.array_equal(runs[0][0], runs[1][0])
+    assert np.array_equal(runs[0][1], runs[1][1])
+
+
 def test_drag_histograms_follow_the_thread_count():
     """Each thread bins the drag of its grains into a histogram of its own.
     A run that goes on with fewer threads than it had must not keep adding

@@ -86,18 +86,26 @@ double kick_drift_avx512(const KickDriftArgs& a, int lo, int hi);
 inline double kick_drift_avx512(const KickDriftArgs&, int, int) { std::abort(); }
 #endif
 
+// The drag to bin for the wind's feedback (Eq. 4): the wind cell and x-drag
+// (N) of each mobile grain above h0, in grain order, and how many.
+struct DragBins {
+    int32_t* cell;
+    double* dx;
+    int count;
+};
+
 // Grains [lo, hi). drag accumulates the x-drag on them and ground the x-force
 // of the floor and of frozen partners (N), each as 8 partial sums (grain i
 // in sum (i - lo) % 8) added in order at the end, like sum_forces; with
-// hist (feedback steps), each grain's x-drag is added to hist[its cell];
+// bins (feedback steps), each grain's drag to bin is appended there;
 // with a.drift, drift_max is set to the drift's result (else left alone).
 // Returns the highest wind cell of a grain (-1: none, or no wind), as
 // System::prepare_drag.
 #ifdef SALTATION_AVX512_KERNEL
-int sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, double* hist, double& drag,
+int sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, DragBins* bins, double& drag,
                       double& ground, double& drift_max);
 #else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
-inline int sum_forces_avx512(const GrainPassArgs&, int, int, double*, double&, double&, double&) {
+inline int sum_forces_avx512(const GrainPassArgs&, int, int, DragBins*, double&, double&, double&) {
     std::abort();
 }
 #endif

@@ -177,7 +177,7 @@ SALTATION_INLINE Drag8 drag8(const DragArgs& w, int i, __mmask8 in, __mmask8 wan
 }
 }  // namespace
 
-int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, double& drag_sum,
+int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, DragBins* bins, double& drag_sum,
                       double& ground_sum, double& drift_max) {
     const GrainPassArgs a = args;  // a local copy: the stores cannot alias its fields
     KickDriftArgs kd{};
@@ -190,6 +190,8 @@ int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, d
     const __m512d sign = _mm512_set1_pd(-0.0);  // xor: exact negation, as unary minus
     __m512d ground = zero, drag = zero;  // lane l: the grains lo + l + 8k (sum_forces)
     __m256i top = _mm256_set1_epi32(-1);  // the highest wind cell, per lane
+    // A local copy: the other threads' bins may share its cache line.
+    DragBins bin = bins ? *bins : DragBins{};
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
         const __mmask8 in = lanes_below(count);
@@ -237,15 +239,10 @@ int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, d
             f[2] = _mm512_sub_pd(f[2], _mm512_mul_pd(fac, vz));
             drag = _mm512_mask_add_pd(drag, mobile, drag, dx);
             const __mmask8 binned = mobile & _mm256_cmpgt_epi32_mask(d8.cell, _mm256_set1_epi32(-1));
-            if (hist && binned) {  // in grain order, as the scalar pass adds them
-                alignas(64) double d[8];
-                alignas(32) int32_t c[8];
-                _mm512_store_pd(d, dx);
-                _mm256_store_si256((__m256i*)c, d8.cell);
-                for (unsigned m = binned; m; m &= m - 1) {
-                    const int l = __builtin_ctz(m);
-                    hist[c[l]] += d[l];
-                }
+            if (bins && binned) {  // in grain order, as the scalar pass appends them
+                _mm256_mask_compressstoreu_epi32(bin.cell + bin.count, binned, d8.cell);
+                _mm512_mask_compressstoreu_pd(bin.dx + bin.count, binned, dx);
+                bin.count += __builtin_popcount(binned);
             }
         }
         __m512d floor_fx = zero;
@@ -340,6 +337,7 @@ int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, double* hist, d
     _mm512_store_pd(lanes, ground);
     for (const double g : lanes) ground_sum += g;
     if (a.drift) drift_max = _mm512_reduce_max_pd(moved);
+    if (bins) *bins = bin;
     alignas(32) int32_t tops[8];
     _mm256_store_si256((__m256i*)tops, top);
     int highest = -1;

@@ -396,7 +396,7 @@ int System::prepare_drag(int lo, int hi, bool cells) {
 // a loop with no drag code in it.
 template <bool kWind>
 void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next,
-                        double* hist, double& drag_sum, double& ground_sum) {
+                        DragBins* bins, double& drag_sum, double& ground_sum) {
     const double* z = pos.data() + 2 * (size_t)n;
     double* vx = vel.data();
     double* vy = vx + n;
@@ -418,6 +418,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
     // sum (i - lo) % 8, added up in order at the end: the order of the
     // 8-wide pass (grain_pass.hpp), which gives the same totals to the bit.
     double drag[8] = {}, ground[8] = {};
+    DragBins bin = bins ? *bins : DragBins{};  // a local copy, as in sum_forces_avx512
     for (int i = lo; i < hi; ++i) {
         // The pair sums: this grain's row in each partition that touches it,
         // zeroed once read for the next pass (a frozen grain's too: it may be
@@ -451,7 +452,10 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
             f1 -= fac * vy[i];
             f2 -= fac * vz[i];
             drag[(i - lo) & 7] += dx;
-            if (hist && drag_cell_[i] >= 0) hist[drag_cell_[i]] += dx;
+            if (bins && drag_cell_[i] >= 0) {
+                bin.cell[bin.count] = drag_cell_[i];
+                bin.dx[bin.count++] = dx;
+            }
         }
 
         if (floor) {
@@ -509,6 +513,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
     }
     for (const double d : drag) drag_sum += d;
     for (const double g : ground) ground_sum += g;
+    if (bins) *bins = bin;
 }
 
 void System::compute_forces(bool update_history, bool finish_step, bool kick_next) {
@@ -547,11 +552,15 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
                             update_history ? neighbors.history.data() : history_scratch.data()};
 
     const bool wind_on = params.wind.enabled;
-    const int hist_cells = wind.cells();
     const int fb = params.wind.feedback_period;
-    const bool bin_drag = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
+    const bool binning = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
     double drag_sum = 0.0, ground_sum = 0.0;
-    if (bin_drag) wind.set_histogram_threads(max_threads());
+    std::vector<DragBins> bins(binning ? max_threads() : 0);
+    std::vector<int> tops(bins.size(), -1);  // each thread's highest wind cell of a grain
+    if (binning && binned_cell_.size() != (size_t)n) {
+        binned_cell_.resize(n);
+        binned_dx_.resize(n);
+    }
     if (finish_step) {
         ++steps;
         time = steps * params.dt;
@@ -636,36 +645,43 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
             if (part.lo >= part.hi || part.hi <= lo || part.lo >= hi) continue;
             wait_until_equal(&partition_done_[p], pass);
         }
-        double* hist = nullptr;
-        if (bin_drag) {  // zero this thread's histogram (above its last top, it is)
-            hist = wind.drag_hist.data() + (size_t)tid * hist_cells;
-            std::fill(hist, hist + wind.hist_top[tid] + 1, 0.0);
+        DragBins* bin = nullptr;
+        if (binning) {
+            bin = &bins[tid];
+            *bin = {binned_cell_.data() + lo, binned_dx_.data() + lo, 0};
         }
+        int top = -1;
         if (vector_grains) {
-            const int top = sum_forces_avx512(grains, lo, hi, hist, drag_sum, ground_sum, moved);
-            if (hist) wind.hist_top[tid] = top;
+            top = sum_forces_avx512(grains, lo, hi, bin, drag_sum, ground_sum, moved);
         } else {
-            if (wind_on) {
-                const int top = prepare_drag(lo, hi, hist != nullptr);
-                if (hist) wind.hist_top[tid] = top;
-            }
+            if (wind_on) top = prepare_drag(lo, hi, binning);
             if (wind_on)
-                sum_forces<true>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
+                sum_forces<true>(lo, hi, update_history, kick_h, kick_next, bin, drag_sum, ground_sum);
             else
-                sum_forces<false>(lo, hi, update_history, kick_h, kick_next, hist, drag_sum, ground_sum);
+                sum_forces<false>(lo, hi, update_history, kick_h, kick_next, bin, drag_sum, ground_sum);
             if (kick_next) moved = drift_range(lo, hi, drift_exact);
         }
+        if (binning) tops[tid] = top;
     }
     if (kick_next) next_excess_ = excess_after_drift(drift_exact, moved);
     last_drag_x = drag_sum;
     last_ground_x = ground_sum;
     last_overlaps_ = overlaps;
-    if (bin_drag) {
+    if (binning) {
+        bin_drag(bins, *std::max_element(tops.begin(), tops.end()));
         const double tr = params.wind.relaxation_time;
         const double w = tr > 0.0 ? std::min(1.0, fb * params.dt / tr) : 1.0;
         wind.reduce_drag_histogram(w);
         wind.integrate_profile();
     }
+}
+
+void System::bin_drag(const std::vector<DragBins>& bins, int top) {
+    double* hist = wind.drag_hist.data();
+    std::fill(hist, hist + wind.hist_top + 1, 0.0);  // zero above the last top already
+    for (const DragBins& b : bins)
+        for (int k = 0; k < b.count; ++k) hist[b.cell[k]] += b.dx[k];
+    wind.hist_top = top;
 }
 
 void System::advance(int64_t n_steps) {
@@ -943,10 +959,11 @@ double System::potential_energy() const {
 size_t System::memory_bytes() const {
     size_t b = 0;
     for (const auto* v : {&pos, &vel, &omega, &force, &torque, &radius, &mass, &inv_mass,
-                          &inv_inertia, &floor_history, &drag_a_, &drag_k_, &drag_rx_, &drag_fac_})
+                          &inv_inertia, &floor_history, &drag_a_, &drag_k_, &drag_rx_, &drag_fac_,
+                          &binned_dx_})
         b += v->capacity() * sizeof(double);
     b += liftoff.capacity() * sizeof(double);
-    b += drag_cell_.capacity() * sizeof(int32_t);
+    b += (drag_cell_.capacity() + binned_cell_.capacity()) * sizeof(int32_t);
     b += frozen.capacity() + airborne.capacity();
     b += (contacts.capacity() + image_x.capacity()) * sizeof(int32_t);
     b += row_storage_.capacity() * sizeof(double) + overlap_list_.capacity() * sizeof(int32_t);

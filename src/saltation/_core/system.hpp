@@ -124,7 +124,7 @@ private:
     double excess_after_drift(bool exact, double m);
     double next_excess_ = 0.0;  // that of the drift done by the last force pass (kick_next)
     template <bool kWind>
-    void sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next, double* hist,
+    void sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next, DragBins* bins,
                     double& drag_sum, double& ground_sum);
     ContactForce floor_contact(int i, double overlap, bool update_history);
     // track_hop as a callback of the vectorised per-grain pass (grain_pass.hpp).
@@ -149,6 +149,12 @@ private:
     // them in registers): v_x - u(z) and the drag factor of the last force pass.
     AlignedVector<double> drag_rx_, drag_fac_;
     AlignedVector<int32_t> drag_cell_;  // wind cell of each grain (-1 below h0), feedback steps
+    // The drag binned on feedback steps (DragBins): thread t's from its first grain on.
+    AlignedVector<int32_t> binned_cell_;
+    AlignedVector<double> binned_dx_;
+    // Add them to the wind's histogram in grain order (threads in grain
+    // order), so that it does not depend on the thread count.
+    void bin_drag(const std::vector<DragBins>& bins, int top);
     int prepare_drag(int lo, int hi, bool cells);  // the highest cell of a grain (-1: none)
     // Pair kernel sums (pair_kernel.hpp): kRowWidth doubles for each grain
     // [lo, hi) of each of the list's partitions, 64-byte aligned, partition p

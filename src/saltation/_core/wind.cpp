@@ -25,17 +25,10 @@ void Wind::configure(const WindParams& params, double lx, double ly, double lz) 
     tau_p_node.assign(k + 1, 0.0);
     log_ratio.resize(k);
     for (int c = 0; c < k; ++c) log_ratio[c] = std::log(((c + 1) * p.dz + p.z0) / (c * p.dz + p.z0));
-    hist_threads = 0;
-    set_histogram_threads(1);
+    drag_hist.assign(k, 0.0);
+    hist_top = -1;
     u_tau_top_ = k - 1;
     reset_profile();
-}
-
-void Wind::set_histogram_threads(int threads) {
-    if (threads == hist_threads) return;
-    hist_threads = threads;
-    drag_hist.assign((size_t)threads * cells(), 0.0);
-    hist_top.assign(threads, -1);
 }
 
 void Wind::reset_profile() {
@@ -60,15 +53,12 @@ void Wind::reduce_drag_histogram(double weight) {
     // Cumulative sum from the top: grains in cells >= k lie above node k.
     // Above the highest binned cell and the highest nonzero tau_p, every
     // term is zero and tau_p stays zero: the sum starts below them.
-    int top = tau_top_;
-    for (const int t : hist_top) top = std::max(top, t);
+    const int top = std::max(tau_top_, hist_top);
     double acc = 0.0;
     tau_p_node[k] = 0.0;
     tau_top_ = -1;
     for (int c = std::min(top, k - 1); c >= 0; --c) {
-        double s = 0.0;
-        for (int t = 0; t < hist_threads; ++t) s += drag_hist[(size_t)t * k + c];
-        acc += s;
+        acc += drag_hist[c];
         tau_p_node[c] += weight * (acc / area - tau_p_node[c]);  // Eq. 4, relaxed
         if (tau_top_ < 0 && tau_p_node[c] != 0.0) tau_top_ = c;
     }
@@ -80,9 +70,7 @@ void Wind::integrate_profile() {
     free_slope_ = (tau > 0.0 ? p.ustar : 0.0) / p.kappa;
     // Cells up to the highest nonzero tau_p and a margin above the highest
     // grain; and those whose u_tau may still hold an earlier tau_p.
-    int grain_top = -1;
-    for (const int t : hist_top) grain_top = std::max(grain_top, t);
-    const int last = std::min(k - 1, std::max({tau_top_, grain_top + kStoredMargin, u_tau_top_}));
+    const int last = std::min(k - 1, std::max({tau_top_, hist_top + kStoredMargin, u_tau_top_}));
     u_node[0] = 0.0;
     for (int c = 0; c <= last; ++c) {
         // Eq. 3: u_tau = u* sqrt(max(0, 1 - tau_p / (rho_f u*^2))).

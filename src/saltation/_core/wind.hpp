@@ -78,9 +78,11 @@ public:
     std::vector<double> u_node, u_tau_cell, tau_p_node;
     // ln((z_{k+1} - h0 + z0) / (z_k - h0 + z0)) per cell: fixed, as the grid moves with h0.
     std::vector<double> log_ratio;
-    // Per-thread histogram of drag x-force by cell (reduced into tau_p_node).
+    // The drag x-force (N) by cell of the last feedback step (reduced into
+    // tau_p_node), summed in grain order, whatever the thread count.
     std::vector<double> drag_hist;
-    int hist_threads = 1;
+    // The highest cell of a grain in that step (-1: none); drag_hist is zero above.
+    int hist_top = -1;
 
     void configure(const WindParams& params, double lx, double ly, double lz);
     int cells() const { return (int)u_tau_cell.size(); }
@@ -118,19 +120,12 @@ public:
     // within each cell with u_tau at the cell's mean tau_p.
     void integrate_profile();
     // Move tau_p_node towards the drag histogram (Eq. 4): tau_p(z_k) = sum
-    // over cells >= k of F_x / A, blended with weight in (0, 1]. Only the
-    // cells up to hist_top[t] of thread t's histogram can hold drag.
+    // over cells >= k of F_x / A, blended with weight in (0, 1].
     void reduce_drag_histogram(double weight);
     // The undisturbed log law (Eq. 2): tau_p = 0 everywhere.
     void reset_profile();
     // Prescribe tau_p_node (Pa, one value per node) and integrate Eqs 3-4.
     void set_tau_p(const double* tau);
-    // Per thread: the highest cell binned into its histogram since it was
-    // last zeroed (-1: none). Cells above are zero.
-    std::vector<int> hist_top;
-    // One histogram per thread of the force pass that bins (zeroed when the
-    // count changes, so that no thread's old drag is summed).
-    void set_histogram_threads(int threads);
 
 private:
     double lz_ = 0.0;
