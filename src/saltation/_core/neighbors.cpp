@@ -289,16 +289,23 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
 
     // One search: each thread takes a contiguous range of the bucket order
     // (neighbouring grains share cells), buffers its candidates and counts
-    // them per grain; after the prefix sum it copies them into the CSR list,
-    // each grain's wide pairs after them, and carries the history of pairs
-    // that were already listed.
+    // them per grain; after the prefix sum each thread copies the candidates
+    // of a contiguous range of grains (in index order: the list entries it
+    // writes are its own, where in bucket order both threads would write
+    // into the same cache lines all over the list) into the CSR list, each
+    // grain's wide pairs after them, and carries the history of pairs that
+    // were already listed.
     start.assign(n + 1, 0);
+    std::vector<int32_t> found_at(n, 0);    // where grain i's candidates start in its searcher's buffer
+    std::vector<uint8_t> found_by(n, 0);    // that thread
 #ifdef _OPENMP
     const int max_threads = omp_get_max_threads();
 #else
     const int max_threads = 1;
 #endif
     if ((int)thread_buffer_.size() < max_threads) thread_buffer_.resize(max_threads);
+    if (max_threads > 255) throw std::invalid_argument("the neighbour search runs on at most 255 threads");
+    std::vector<const int32_t*> buffers(max_threads);
 #pragma omp parallel
     {
 #ifdef _OPENMP
@@ -320,7 +327,10 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             const size_t before = buf.size();
             find_candidates(si, stencil, buf);
             start[i + 1] = (int64_t)(buf.size() - before);
+            found_at[i] = (int32_t)before;
+            found_by[i] = (uint8_t)tid;
         }
+        buffers[tid] = buf.data();
 #pragma omp barrier
 #pragma omp single
         {
@@ -329,12 +339,11 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
             index.resize(e);
             history.assign(3 * e, 0.0);
         }
-        size_t p = 0;
-        for (int si = lo; si < hi; ++si) {
-            const int i = bucket_items_[si];
+        for (int i = lo; i < hi; ++i) {
             if (frozen[i]) continue;
             const int64_t wide_first = start[i + 1] - (wide_start[i + 1] - wide_start[i]);
-            for (int64_t k = start[i]; k < wide_first; ++k) set_entry(i, k, buf[p++]);
+            const int32_t* found = buffers[found_by[i]] + found_at[i];
+            for (int64_t k = start[i]; k < wide_first; ++k) set_entry(i, k, *found++);
             for (int64_t k = wide_first; k < start[i + 1]; ++k)
                 set_entry(i, k, wide_pairs[wide_start[i] + (k - wide_first)].second);
         }
