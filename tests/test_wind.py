@@ -137,6 +137,26 @@ def test_profile_above_the_grains_continues_the_integral():
     np.testing.assert_allclose(u, ref, rtol=1e-12)
 
 
+def test_tau_p_where_no_grain_is_returns_to_zero():
+    """Where no grain is, tau_p relaxes towards zero (Eq. 4); below 2^-56
+    rho_f u*^2 it is zero, so that the stress a grain that flew high leaves
+    behind does not linger for millions of steps, decaying through subnormal
+    numbers (in the quick start that made steps 2-3 times slower). Such a
+    stress does not change u at all (Eq. 3: 1 - tp/tau rounds to 1)."""
+    s = blown_grains(1)
+    tau = RHO_F * 0.4**2
+    tiny = np.full_like(s.wind_nodes_tau_p, 1e-20 * tau)  # 2^-56 = 1.4e-17
+    s.set_tau_p(tiny)
+    u_tiny = s.wind_nodes_u
+    s.set_tau_p(np.zeros_like(tiny))
+    assert np.array_equal(u_tiny, s.wind_nodes_u)
+    s.set_tau_p(tiny)
+    s.advance(1)
+    above = int(np.ceil((s.positions[:, 2].max() + D_M - s.h0) / s.params.wind.dz))
+    assert np.all(s.wind_nodes_tau_p[above:] == 0.0)
+    assert np.any(s.wind_nodes_tau_p[:above] != 0.0)  # the grains' own drag stays
+
+
 def test_feedback_does_not_depend_on_the_thread_count():
     """The grains' drag is binned into the profile's histogram in grain
     order whatever the thread count, so a run under the wind's feedback is

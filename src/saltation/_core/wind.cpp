@@ -54,12 +54,21 @@ void Wind::reduce_drag_histogram(double weight) {
     // Above the highest binned cell and the highest nonzero tau_p, every
     // term is zero and tau_p stays zero: the sum starts below them.
     const int top = std::max(tau_top_, hist_top);
+    // Where the grains left, tau_p relaxes geometrically towards zero and
+    // would take millions of steps to reach it, through subnormal numbers,
+    // which are slow to compute with: in the quick start a grain that flew
+    // to 159 d_m kept 312 cells integrated every step, and once 216-242 of
+    // them were subnormal each step took 2-3 times as long. A |tau_p| below
+    // 2^-56 rho_f u*^2 is set to zero: there 1 - tp/tau rounds to 1 in
+    // Eq. 3, so u is that of tau_p = 0 to the bit.
+    const double floor = std::ldexp(p.rho_f * p.ustar * p.ustar, -56);
     double acc = 0.0;
     tau_p_node[k] = 0.0;
     tau_top_ = -1;
     for (int c = std::min(top, k - 1); c >= 0; --c) {
         acc += drag_hist[c];
         tau_p_node[c] += weight * (acc / area - tau_p_node[c]);  // Eq. 4, relaxed
+        if (std::fabs(tau_p_node[c]) < floor) tau_p_node[c] = 0.0;
         if (tau_top_ < 0 && tau_p_node[c] != 0.0) tau_top_ = c;
     }
 }
