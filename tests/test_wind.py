@@ -178,10 +178,10 @@ def test_feedback_does_not_depend_on_the_thread_count():
 
 
 def test_drag_histograms_follow_the_thread_count():
-    """Each thread bins the drag of its grains into a histogram of its own.
-    A run that goes on with fewer threads than it had must not keep adding
-    the histogram of the thread that stopped (nor write past the
-    histograms with more): it goes on as the same state loaded afresh."""
+    """A run that goes on with another thread count goes on as the same
+    state loaded afresh. (When each thread binned into a histogram of its
+    own, a run that went from 2 threads to 1 kept adding the histogram of
+    the thread that stopped, and one from 1 to 2 wrote past the end.)"""
     s = blown_grains(2)
     s.advance(500)
     st, tau_p = s.get_state(), s.wind_nodes_tau_p

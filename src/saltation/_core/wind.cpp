@@ -57,7 +57,7 @@ void Wind::reduce_drag_histogram(double weight) {
     // Where the grains left, tau_p relaxes geometrically towards zero and
     // would take millions of steps to reach it, through subnormal numbers,
     // which are slow to compute with: in the quick start a grain that flew
-    // to 159 d_m kept 312 cells integrated every step, and once 216-242 of
+    // to 159 d_m kept 312 cells integrated every step, and once 216-249 of
     // them were subnormal each step took 2-3 times as long. A |tau_p| below
     // 2^-56 rho_f u*^2 is set to zero: there 1 - tp/tau rounds to 1 in
     // Eq. 3, so u is that of tau_p = 0 to the bit.
