@@ -160,9 +160,11 @@ def test_tau_p_where_no_grain_is_returns_to_zero():
 def test_feedback_does_not_depend_on_the_thread_count():
     """The grains' drag is binned into the profile's histogram in grain
     order whatever the thread count, so a run under the wind's feedback is
-    the same on 1 and 2 threads, tau_p to the bit. (With one histogram per
-    thread summed at the end, tau_p differed in its last bits after 3 000
-    steps of these 200 grains, which the two threads' grains share cells of.)"""
+    the same on 1 and 2 threads, tau_p to the bit; so are its measurements
+    (the drag and ground-force sums by blocks of grains, the hops sorted).
+    (With one histogram per thread summed at the end, tau_p differed in its
+    last bits after 3 000 steps of these 200 grains, which the two threads'
+    grains share cells of; the drag sum differed with thread sums.)"""
     runs = []
     for threads in (1, 2):
         _core.set_num_threads(threads)
@@ -170,11 +172,16 @@ def test_feedback_does_not_depend_on_the_thread_count():
         pos = np.column_stack([rng.uniform(0, 10 * D_M, 200), rng.uniform(0, 10 * D_M, 200),
                                rng.uniform(2 * D_M, 30 * D_M, 200)])
         s = system(wind_params(), pos, np.full(200, D_M))
+        s.take_measurements()
         s.advance(3000)
-        runs.append((s.wind_nodes_tau_p, s.positions))
+        runs.append((s.wind_nodes_tau_p, s.positions, s.take_measurements()))
     assert np.abs(runs[0][0]).max() > 0
     assert np.array_equal(runs[0][0], runs[1][0])
     assert np.array_equal(runs[0][1], runs[1][1])
+    m1, m2 = runs[0][2], runs[1][2]
+    assert m1["drag_x"] != 0 and m1.keys() == m2.keys()
+    for k in m1:
+        assert np.array_equal(m1[k], m2[k]), k
 
 
 def test_drag_histograms_follow_the_thread_count():

@@ -6,6 +6,8 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
+#include <array>
 #include <cstring>
 
 #include "system.hpp"
@@ -257,7 +259,13 @@ NB_MODULE(_core, m) {
             d["momentum_x"] = new_array(a.momentum_x.data(), {b});
             d["wind_u"] = new_array(a.wind_u.data(), {b});
             d["tau_p"] = new_array(a.tau_p.data(), {b});
-            d["hops"] = new_array(a.hops.data(), {a.hops.size() / 7, 7});
+            // The threads record hops as they end, in whatever order they
+            // get there; sorted (by lift-off time, then the other numbers),
+            // so that the result does not depend on the thread count or timing.
+            std::vector<std::array<double, 7>> hops(a.hops.size() / 7);
+            std::memcpy(hops.data(), a.hops.data(), hops.size() * sizeof(hops[0]));
+            std::sort(hops.begin(), hops.end());
+            d["hops"] = new_array(hops.empty() ? nullptr : hops[0].data(), {hops.size(), 7});
             s.acc.reset();
             return d;
         }, "Return the running sums since the last call (see measure.hpp) and reset them.")

@@ -94,18 +94,27 @@ struct DragBins {
     int count;
 };
 
-// Grains [lo, hi). drag accumulates the x-drag on them and ground the x-force
-// of the floor and of frozen partners (N), each as 8 partial sums (grain i
-// in sum (i - lo) % 8) added in order at the end, like sum_forces; with
-// bins (feedback steps), each grain's drag to bin is appended there;
-// with a.drift, drift_max is set to the drift's result (else left alone).
-// Returns the highest wind cell of a grain (-1: none, or no wind), as
-// System::prepare_drag.
+// The x-drag on the grains and the x-force of the floor and of frozen
+// partners on them (N), summed per block of kSumBlock grains (block b: grains
+// [b kSumBlock, (b + 1) kSumBlock)), each as 8 partial sums (grain i in sum
+// i % 8) added in order at the block's end. The threads' shares of the grains
+// are whole blocks, so the blocks' sums, added in block order, do not depend
+// on the thread count.
+constexpr int kSumBlock = 64;
+struct BlockSums {
+    double *drag, *ground;  // one per block
+};
+
+// Grains [lo, hi) (lo a multiple of kSumBlock; hi too, or the last grain):
+// their blocks' sums to sums; with bins (feedback steps), each grain's drag
+// to bin is appended there; with a.drift, drift_max is set to the drift's
+// result (else left alone). Returns the highest wind cell of a grain (-1:
+// none, or no wind), as System::prepare_drag.
 #ifdef SALTATION_AVX512_KERNEL
-int sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, DragBins* bins, double& drag,
-                      double& ground, double& drift_max);
+int sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, DragBins* bins, const BlockSums& sums,
+                      double& drift_max);
 #else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
-inline int sum_forces_avx512(const GrainPassArgs&, int, int, DragBins*, double&, double&, double&) {
+inline int sum_forces_avx512(const GrainPassArgs&, int, int, DragBins*, const BlockSums&, double&) {
     std::abort();
 }
 #endif

@@ -177,8 +177,8 @@ SALTATION_INLINE Drag8 drag8(const DragArgs& w, int i, __mmask8 in, __mmask8 wan
 }
 }  // namespace
 
-int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, DragBins* bins, double& drag_sum,
-                      double& ground_sum, double& drift_max) {
+int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, DragBins* bins, const BlockSums& sums,
+                      double& drift_max) {
     const GrainPassArgs a = args;  // a local copy: the stores cannot alias its fields
     KickDriftArgs kd{};
     if (a.drift) kd = *a.drift;
@@ -188,13 +188,25 @@ int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, DragBins* bins,
     const __m512d neg_visc = _mm512_set1_pd(-a.viscous_damping);
     const __m512d kick_h = _mm512_set1_pd(a.kick_h);
     const __m512d sign = _mm512_set1_pd(-0.0);  // xor: exact negation, as unary minus
-    __m512d ground = zero, drag = zero;  // lane l: the grains lo + l + 8k (sum_forces)
+    __m512d ground = zero, drag = zero;  // lane l: the grains l + 8k of a block (sum_forces)
+    const auto end_block = [&](int b) {  // its sums, lanes in order
+        alignas(64) double lanes[8];
+        double d = 0.0, g = 0.0;
+        _mm512_store_pd(lanes, drag);
+        for (const double x : lanes) d += x;
+        _mm512_store_pd(lanes, ground);
+        for (const double x : lanes) g += x;
+        sums.drag[b] = d;
+        sums.ground[b] = g;
+        drag = ground = zero;
+    };
     __m256i top = _mm256_set1_epi32(-1);  // the highest wind cell, per lane
     // A local copy: the other threads' bins may share its cache line.
     DragBins bin = bins ? *bins : DragBins{};
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
         const __mmask8 in = lanes_below(count);
+        if (i > lo && i % kSumBlock == 0) end_block(i / kSumBlock - 1);
         // The pair sums: each lane's rows, zeroed once read, in partition order.
         __m512d row[8];
         for (int l = 0; l < 8; ++l) row[l] = zero;
@@ -331,11 +343,7 @@ int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, DragBins* bins,
             }
         }
     }
-    alignas(64) double lanes[8];
-    _mm512_store_pd(lanes, drag);
-    for (const double d : lanes) drag_sum += d;
-    _mm512_store_pd(lanes, ground);
-    for (const double g : lanes) ground_sum += g;
+    if (hi > lo) end_block((hi - 1) / kSumBlock);
     if (a.drift) drift_max = _mm512_reduce_max_pd(moved);
     if (bins) *bins = bin;
     alignas(32) int32_t tops[8];

@@ -1,6 +1,7 @@
 #include "system.hpp"
 
 #include <algorithm>
+#include <utility>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -204,11 +205,13 @@ inline void wait_until_equal(const int64_t* flag, int64_t value) {
 
 // The grains [lo, hi) of thread tid of nth: the same split in every pass of a
 // step, so that each thread updates the grains whose forces it summed. Each
-// share starts at a multiple of 8 grains, so that a thread's 8-wide loads
-// and stores stay within cache lines (aligned.hpp) and it shares none with
-// the next thread.
+// share starts at a multiple of kSumBlock (64) grains: its blocks' sums are
+// its own (grain_pass.hpp), and its 8-wide loads and stores stay within
+// cache lines (aligned.hpp), none shared with the next thread.
 inline void grain_range(int n, int tid, int nth, int& lo, int& hi) {
-    const auto start = [&](int t) { return t >= nth ? n : (int)((int64_t)n * t / nth) & ~7; };
+    const auto start = [&](int t) {
+        return t >= nth ? n : (int)((int64_t)n * t / nth / kSumBlock * kSumBlock);
+    };
     lo = start(tid);
     hi = start(tid + 1);
 }
@@ -396,7 +399,7 @@ int System::prepare_drag(int lo, int hi, bool cells) {
 // a loop with no drag code in it.
 template <bool kWind>
 void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next,
-                        DragBins* bins, double& drag_sum, double& ground_sum) {
+                        DragBins* bins, const BlockSums& sums) {
     const double* z = pos.data() + 2 * (size_t)n;
     double* vx = vel.data();
     double* vy = vx + n;
@@ -414,12 +417,21 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
     const bool floor = params.floor;
     double* rows[NeighborList::kPartitions];
     for (int p = 0; p < NeighborList::kPartitions; ++p) rows[p] = partition_rows(p);
-    // The drag and the ground's x-force in 8 partial sums each, grain i in
-    // sum (i - lo) % 8, added up in order at the end: the order of the
-    // 8-wide pass (grain_pass.hpp), which gives the same totals to the bit.
+    // The drag and the ground's x-force of each block in 8 partial sums
+    // each, grain i in sum i % 8, added up in order at the block's end: the
+    // order of the 8-wide pass (grain_pass.hpp), which gives the same totals
+    // to the bit.
     double drag[8] = {}, ground[8] = {};
+    const auto end_block = [&](int b) {
+        double d = 0.0, g = 0.0;
+        for (double& x : drag) d += std::exchange(x, 0.0);
+        for (double& x : ground) g += std::exchange(x, 0.0);
+        sums.drag[b] = d;
+        sums.ground[b] = g;
+    };
     DragBins bin = bins ? *bins : DragBins{};  // a local copy, as in sum_forces_avx512
     for (int i = lo; i < hi; ++i) {
+        if (i > lo && i % kSumBlock == 0) end_block(i / kSumBlock - 1);
         // The pair sums: this grain's row in each partition that touches it,
         // zeroed once read for the next pass (a frozen grain's too: it may be
         // a partner).
@@ -451,7 +463,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
             f0 += dx;
             f1 -= fac * vy[i];
             f2 -= fac * vz[i];
-            drag[(i - lo) & 7] += dx;
+            drag[i & 7] += dx;
             if (bins && drag_cell_[i] >= 0) {
                 bin.cell[bin.count] = drag_cell_[i];
                 bin.dx[bin.count++] = dx;
@@ -468,7 +480,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
                 t0 -= ri * cf.n_x_ft.x;
                 t1 -= ri * cf.n_x_ft.y;
                 t2 -= ri * cf.n_x_ft.z;
-                ground[(i - lo) & 7] += cf.force.x;
+                ground[i & 7] += cf.force.x;
                 nc = 1;
             } else if (update_history) {
                 double* xs = &floor_history[3 * (size_t)i];
@@ -480,7 +492,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
         f1 += row[kRowFy];
         f2 += row[kRowFz];
         nc += (int)row[kRowContacts];
-        ground[(i - lo) & 7] += row[kRowGroundFx];
+        ground[i & 7] += row[kRowGroundFx];
         t0 -= ri * row[kRowNx];  // SI Eq. 6
         t1 -= ri * row[kRowNy];
         t2 -= ri * row[kRowNz];
@@ -511,8 +523,7 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
             if (kick_next) kick();  // the next step's first half kick (kick_range)
         }
     }
-    for (const double d : drag) drag_sum += d;
-    for (const double g : ground) ground_sum += g;
+    if (hi > lo) end_block((hi - 1) / kSumBlock);
     if (bins) *bins = bin;
 }
 
@@ -554,7 +565,9 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
     const bool wind_on = params.wind.enabled;
     const int fb = params.wind.feedback_period;
     const bool binning = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
-    double drag_sum = 0.0, ground_sum = 0.0;
+    const int blocks = (n + kSumBlock - 1) / kSumBlock;
+    std::vector<double> block_sums(2 * (size_t)blocks);
+    const BlockSums sums{block_sums.data(), block_sums.data() + blocks};
     std::vector<DragBins> bins(binning ? max_threads() : 0);
     std::vector<int> tops(bins.size(), -1);  // each thread's highest wind cell of a grain
     if (binning && binned_cell_.size() != (size_t)n) {
@@ -606,7 +619,7 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
     int64_t overlaps = 0;
     double moved = 0.0;  // the drift's result (kick_and_drift)
     const int64_t pass = ++force_pass_;
-#pragma omp parallel reduction(+ : drag_sum, ground_sum, overlaps) reduction(max : moved)
+#pragma omp parallel reduction(+ : overlaps) reduction(max : moved)
     {
         const int tid = thread_id(), nth = num_threads();
         int lo, hi;  // this thread's grains in phase 2
@@ -652,20 +665,23 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
         }
         int top = -1;
         if (vector_grains) {
-            top = sum_forces_avx512(grains, lo, hi, bin, drag_sum, ground_sum, moved);
+            top = sum_forces_avx512(grains, lo, hi, bin, sums, moved);
         } else {
             if (wind_on) top = prepare_drag(lo, hi, binning);
             if (wind_on)
-                sum_forces<true>(lo, hi, update_history, kick_h, kick_next, bin, drag_sum, ground_sum);
+                sum_forces<true>(lo, hi, update_history, kick_h, kick_next, bin, sums);
             else
-                sum_forces<false>(lo, hi, update_history, kick_h, kick_next, bin, drag_sum, ground_sum);
+                sum_forces<false>(lo, hi, update_history, kick_h, kick_next, bin, sums);
             if (kick_next) moved = drift_range(lo, hi, drift_exact);
         }
         if (binning) tops[tid] = top;
     }
     if (kick_next) next_excess_ = excess_after_drift(drift_exact, moved);
-    last_drag_x = drag_sum;
-    last_ground_x = ground_sum;
+    last_drag_x = last_ground_x = 0.0;
+    for (int b = 0; b < blocks; ++b) {  // in block order (grain_pass.hpp)
+        last_drag_x += sums.drag[b];
+        last_ground_x += sums.ground[b];
+    }
     last_overlaps_ = overlaps;
     if (binning) {
         bin_drag(bins, *std::max_element(tops.begin(), tops.end()));
@@ -743,16 +759,25 @@ void System::sample_scalars() {
     const double* vx = vel.data();
     const double* z = pos.data() + 2 * (size_t)n;
     const double h0 = wind.h0;
-    double mom = 0.0, am = 0.0, ac = 0.0;
-#pragma omp parallel for schedule(static) reduction(+ : mom, am, ac)
-    for (int i = 0; i < n; ++i) {
-        if (frozen[i]) continue;
-        mom += mass[i] * vx[i];
-        if (contacts[i] == 0 && z[i] > h0) {
-            am += mass[i];
-            ac += 1.0;
+    // Summed by blocks of kSumBlock grains, the blocks in order, so that the
+    // sums do not depend on the thread count (grain_pass.hpp).
+    const int blocks = (n + kSumBlock - 1) / kSumBlock;
+    std::vector<double> part(3 * (size_t)blocks);
+#pragma omp parallel for schedule(static)
+    for (int b = 0; b < blocks; ++b) {
+        double m = 0.0, a = 0.0, c = 0.0;
+        for (int i = b * kSumBlock; i < std::min(n, (b + 1) * kSumBlock); ++i) {
+            if (frozen[i]) continue;
+            m += mass[i] * vx[i];
+            if (contacts[i] == 0 && z[i] > h0) {
+                a += mass[i];
+                c += 1.0;
+            }
         }
+        part[3 * (size_t)b] = m, part[3 * (size_t)b + 1] = a, part[3 * (size_t)b + 2] = c;
     }
+    double mom = 0.0, am = 0.0, ac = 0.0;
+    for (int b = 0; b < blocks; ++b) mom += part[3 * (size_t)b], am += part[3 * (size_t)b + 1], ac += part[3 * (size_t)b + 2];
     const double area = params.lx * params.ly;
     const double q = mom / area;  // SI Eq. 8
     acc.samples += 1;

@@ -125,7 +125,7 @@ private:
     double next_excess_ = 0.0;  // that of the drift done by the last force pass (kick_next)
     template <bool kWind>
     void sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next, DragBins* bins,
-                    double& drag_sum, double& ground_sum);
+                    const BlockSums& sums);
     ContactForce floor_contact(int i, double overlap, bool update_history);
     // track_hop as a callback of the vectorised per-grain pass (grain_pass.hpp).
     static void track_hop_of(void* system, int i);
