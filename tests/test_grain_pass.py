@@ -60,12 +60,8 @@ def test_vector_grain_pass_is_bit_for_bit_the_scalar_one(viscous, lz_dm, speed, 
     ref, got = (run(vector, viscous, lz_dm, speed, ustar, gamma) for vector in (False, True))
     for k in ref[0]:
         np.testing.assert_array_equal(ref[0][k], got[0][k], err_msg=k)
-    for k in ref[1]:
-        a, b = np.asarray(ref[1][k]), np.asarray(got[1][k])
-        if k == "hops":  # events arrive from the threads in any order
-            a, b = (h.reshape(-1, 7) for h in (a, b))
-            a, b = (h[np.lexsort(h.T[::-1])] for h in (a, b))
-        np.testing.assert_array_equal(a, b, err_msg=k)
+    for k in ref[1]:  # the hops come sorted, whatever order the threads recorded them in
+        np.testing.assert_array_equal(ref[1][k], got[1][k], err_msg=k)
     np.testing.assert_array_equal(ref[2], got[2])
     assert ref[3] == got[3] and ref[4] == got[4]
     np.testing.assert_array_equal(ref[5], got[5])

@@ -119,8 +119,7 @@ def run(scn: Scenario, *, progress: bool = True, bed: SettledBed | None = None,
         npf = max(m["profile_samples"], 1)
         for key in PROFILE_KEYS:
             rec.profiles[key].append(m[key] / npf)
-        h = m["hops"]
-        rec.hops.append(h[np.lexsort(h.T[::-1])] if len(h) else h)  # events arrive unordered from threads
+        rec.hops.append(m["hops"])  # sorted by the core (lift-off time first)
         if snapshot_writer and snap_every and k % snap_every == 0:
             snapshot_writer(s, k)
         if bar:
