@@ -1,11 +1,11 @@
 #include "system.hpp"
 
 #include <algorithm>
-#include <utility>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include "drag_kernel.hpp"
 #include "grain_pass.hpp"
