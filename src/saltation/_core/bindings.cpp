@@ -306,7 +306,7 @@ NB_MODULE(_core, m) {
                              std::optional<In1<int32_t>> grain_id) {
             if (grain_id) {  // first the grains into those slots, then their state
                 if (grain_id->shape(0) != (size_t)s.n)
-                    throw std::invalid_argument("state: grain_id has the wrong length");
+                    throw std::invalid_argument("state: grain_id must have N entries, one per grain");
                 s.store_in_order(vec(*grain_id));
             }
             const size_t n3 = 3 * (size_t)s.n;

@@ -667,11 +667,12 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
         if (vector_grains) {
             top = sum_forces_avx512(grains, lo, hi, bin, sums, moved);
         } else {
-            if (wind_on) top = prepare_drag(lo, hi, binning);
-            if (wind_on)
+            if (wind_on) {
+                top = prepare_drag(lo, hi, binning);
                 sum_forces<true>(lo, hi, update_history, kick_h, kick_next, bin, sums);
-            else
+            } else {
                 sum_forces<false>(lo, hi, update_history, kick_h, kick_next, bin, sums);
+            }
             if (kick_next) moved = drift_range(lo, hi, drift_exact);
         }
         if (binning) tops[tid] = top;
@@ -762,22 +763,29 @@ void System::sample_scalars() {
     // Summed by blocks of kSumBlock grains, the blocks in order, so that the
     // sums do not depend on the thread count (grain_pass.hpp).
     const int blocks = (n + kSumBlock - 1) / kSumBlock;
-    std::vector<double> part(3 * (size_t)blocks);
+    struct Sums {
+        double mom = 0.0, am = 0.0, ac = 0.0;  // x-momentum, airborne mass and count
+    };
+    std::vector<Sums> part(blocks);
 #pragma omp parallel for schedule(static)
     for (int b = 0; b < blocks; ++b) {
-        double m = 0.0, a = 0.0, c = 0.0;
+        Sums p;
         for (int i = b * kSumBlock; i < std::min(n, (b + 1) * kSumBlock); ++i) {
             if (frozen[i]) continue;
-            m += mass[i] * vx[i];
+            p.mom += mass[i] * vx[i];
             if (contacts[i] == 0 && z[i] > h0) {
-                a += mass[i];
-                c += 1.0;
+                p.am += mass[i];
+                p.ac += 1.0;
             }
         }
-        part[3 * (size_t)b] = m, part[3 * (size_t)b + 1] = a, part[3 * (size_t)b + 2] = c;
+        part[b] = p;
     }
     double mom = 0.0, am = 0.0, ac = 0.0;
-    for (int b = 0; b < blocks; ++b) mom += part[3 * (size_t)b], am += part[3 * (size_t)b + 1], ac += part[3 * (size_t)b + 2];
+    for (const Sums& p : part) {
+        mom += p.mom;
+        am += p.am;
+        ac += p.ac;
+    }
     const double area = params.lx * params.ly;
     const double q = mom / area;  // SI Eq. 8
     acc.samples += 1;
@@ -911,9 +919,11 @@ void System::store_in_order(const std::vector<int32_t>& ids) {
         from[s] = slot_of_id[id];
         slot[from[s]] = s;
     }
-    // Per-grain arrays: `blocks` blocks of n rows of `width` values (SoA: 3 x 1, rows: 1 x w).
+    // Per-grain arrays: `blocks` blocks of n rows of `width` values (SoA: 3 x 1,
+    // rows: 1 x w). The drag's scratch arrays are not among them: each force
+    // pass fills them before it reads them.
     const auto permute = [&](auto& a, int blocks, int width) {
-        if (a.size() != (size_t)blocks * n * width) return;  // not in use (the wind's, with wind off)
+        if (a.size() != (size_t)blocks * n * width) return;  // not in use
         auto b = a;
         for (int c = 0; c < blocks; ++c)
             for (int s = 0; s < n; ++s)
@@ -922,15 +932,13 @@ void System::store_in_order(const std::vector<int32_t>& ids) {
         a.swap(b);
     };
     for (auto* v : {&pos, &vel, &omega, &force, &torque}) permute(*v, 3, 1);
-    for (auto* v : {&radius, &mass, &inv_mass, &inv_inertia, &drag_a_, &drag_k_, &drag_rx_, &drag_fac_})
-        permute(*v, 1, 1);
+    for (auto* v : {&radius, &mass, &inv_mass, &inv_inertia, &drag_a_, &drag_k_}) permute(*v, 1, 1);
     permute(floor_history, 1, 3);
     permute(liftoff, 1, 6);
     permute(frozen, 1, 1);
     permute(airborne, 1, 1);
     permute(contacts, 1, 1);
     permute(image_x, 1, 1);
-    permute(drag_cell_, 1, 1);
     grain_id.assign(ids.begin(), ids.end());
     neighbors.renumber(n, slot.data(), frozen.data());
     neighbors.index_pairs(n, frozen.data());
