@@ -25,6 +25,7 @@ def params(lx=20 * D_M, ly=20 * D_M, lz=20 * D_M, *, e=0.9, mu=0.3, gravity=0.0,
     p.contact.kn, p.contact.kt, p.contact.mu = kn, kt, mu
     p.contact.restitution = e
     p.skin = 0.2 * D_M
+    p.grains_per_thread = 0  # every thread for these small systems: tests compare thread counts
     if dt is not None:
         p.dt = dt
     return p

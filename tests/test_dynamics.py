@@ -219,6 +219,28 @@ def test_same_trajectory_on_one_and_two_threads():
         assert np.array_equal(a, b)
 
 
+def test_small_systems_advance_on_fewer_threads():
+    """advance() runs on at most n / grains_per_thread threads, at least 1
+    (SystemParams; 256 by default: on 2 cores a step of 264 grains takes
+    1.6x as long on 2 threads as on 1), and leaves the caller's thread
+    count as it found it."""
+    rng = np.random.default_rng(5)
+    L = 14 * D_M
+    p = params(L, L, 20 * D_M, gravity=9.81, dt=DT)
+    p.grains_per_thread = 256
+    for n, threads in ((300, 1), (600, 2)):
+        pos, vel = random_gas(n, L, rng)
+        s = system(p, pos, np.full(n, D_M), vel=vel)
+        assert s.threads == threads
+        s.advance(10)
+        assert _core.get_max_threads() == 2
+    p.grains_per_thread = 0  # no limit
+    assert system(p, pos[:300], np.full(300, D_M)).threads == 2
+    p.grains_per_thread = -1
+    with pytest.raises(ValueError, match="grains_per_thread must be >= 0"):
+        system(p, pos, np.full(600, D_M))
+
+
 def overlaps_per_grain(s):
     """Brute-force contact count of every grain: overlapping pairs (periodic
     in x and y) plus the floor."""

@@ -156,6 +156,7 @@ NB_MODULE(_core, m) {
         .def_rw("skin", &saltation::SystemParams::skin)
         .def_rw("skin_min", &saltation::SystemParams::skin_min)
         .def_rw("viscous_damping", &saltation::SystemParams::viscous_damping)
+        .def_rw("grains_per_thread", &saltation::SystemParams::grains_per_thread)
         .def_rw("wind", &saltation::SystemParams::wind)
         .def_rw("measure", &saltation::SystemParams::measure);
 
@@ -177,6 +178,8 @@ NB_MODULE(_core, m) {
                double density) { s.add_grains(rows_vec(pos), rows_vec(vel), vec(radius), density); },
             "positions"_a, "velocities"_a, "radius"_a, "density"_a)
         .def_prop_ro("n", [](const System& s) { return s.n; })
+        .def_prop_ro("threads", &System::threads,
+                     "The threads advance() runs on: at most n / params.grains_per_thread, at least 1.")
         .def_prop_ro("time", [](const System& s) { return s.time; })
         .def_prop_ro("steps", [](const System& s) { return s.steps; })
         .def_prop_ro("params", [](const System& s) { return s.params; })

@@ -96,6 +96,7 @@ void System::validate() const {
     require(params.measure.sample_period >= 1 && params.measure.profile_period >= 1,
             "measure periods must be >= 1");
     require(params.measure.profile_dz > 0, "measure.profile_dz must be > 0");
+    require(params.grains_per_thread >= 0, "grains_per_thread must be >= 0 (0: no limit)");
 }
 
 void System::resize_per_grain() {
@@ -701,7 +702,21 @@ void System::bin_drag(const std::vector<DragBins>& bins, int top) {
     wind.hist_top = top;
 }
 
+int System::threads() const {
+    const int most = max_threads(), per = params.grains_per_thread;
+    return per > 0 ? std::clamp(n / per, 1, most) : most;
+}
+
 void System::advance(int64_t n_steps) {
+#ifdef _OPENMP
+    // This call's parallel regions on threads() threads; the caller's
+    // setting back on return.
+    struct Restore {
+        int threads;
+        ~Restore() { omp_set_num_threads(threads); }
+    } restore{omp_get_max_threads()};
+    omp_set_num_threads(threads());
+#endif
     const auto& mp = params.measure;
     // The force pass also does the next step's first half kick, except before
     // a step that ends with a measurement (which needs the full-step

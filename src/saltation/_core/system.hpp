@@ -41,6 +41,11 @@ struct SystemParams {
     double skin = 4e-5;
     double skin_min = 4e-6;
     double viscous_damping = 0.0;    // 1/s, global -c m v (bed preparation only)
+    // advance() runs on at most n / grains_per_thread threads (at least 1;
+    // 0: every thread OpenMP gives it). On 2 cores here a step of 264 grains
+    // takes 9.3 us on 1 thread and 14.6 on 2, of 529 grains 17.8 and 15.8
+    // (docs/benchmarks/README.md, item 19); results do not depend on it.
+    int grains_per_thread = 256;
     WindParams wind;
     MeasureParams measure;
 };
@@ -52,6 +57,8 @@ public:
            const std::vector<uint8_t>& frozen);
 
     void advance(int64_t n_steps);
+    // The threads advance() runs on (SystemParams::grains_per_thread).
+    int threads() const;
     void add_grains(const std::vector<double>& pos, const std::vector<double>& vel,
                     const std::vector<double>& radius, double density);
 
