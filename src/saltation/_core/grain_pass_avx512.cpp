@@ -133,10 +133,13 @@ SALTATION_INLINE __m512d drift_start(const KickDriftArgs& a) {
 // cbrt_nonneg (wind.hpp) of each lane, its operations in its order.
 SALTATION_INLINE v8d cbrt_nonneg8(v8d x) {
     const v8u b = (v8u)x;
-    v8u third = b >> 2;
-    for (int t = 2; t <= 11; ++t) third += b >> (2 * t);
+    v8u third = (b >> 2) + (b >> 4);
+    for (int s = 4; s <= 32; s *= 2) third += third >> s;
     v8d r = (v8d)(0x553EF0FF289DD796ULL - third);
-    for (int step = 0; step < 4; ++step) r *= (4.0 - x * r * r * r) * (1.0 / 3.0);
+    for (int step = 0; step < 4; ++step) {
+        const v8d xr = x * r, r2 = r * r, r3 = r * (1.0 / 3.0);
+        r = r3 * (4.0 - xr * r2);
+    }
     return x * r * r;
 }
 

@@ -46,19 +46,26 @@ inline DragCoefficients drag_coefficients(double d, double rho_f, double mu_f) {
 }
 // x^(1/3) for x >= 0 with multiplies and adds only, so that a loop over
 // grains vectorises (libm's cbrt does not): r = x^(-1/3) from a bit-level
-// seed, b/3 taken as the series b/4 + b/16 + ... (largest seed error 3.4 %),
-// then four Newton steps r <- r (4 - x r^3) / 3, and x^(1/3) = x r^2.
-// Largest error measured against libm over 1e-300..1e300: 9 ulp (1.1e-15
-// relative); 0 -> 0.
+// seed, b/3 taken as b (1/4 + 1/16)(1 + 2^-4)(1 + 2^-8)(1 + 2^-16)(1 + 2^-32)
+// (largest seed error 3.4 %), then four Newton steps r <- (r/3)(4 - (x r) r^2),
+// whose first three products are independent, and x^(1/3) = x r^2.
+// Largest error measured against libm over 1e-300..1e300 and 0..10: 7 ulp
+// (8.9e-16 relative); 0 -> 0. (Until the session-12 commit the seed took b/3
+// as the series b/4 + b/16 + ... + b/4^11, 22 operations instead of 11, and
+// each step as r (4 - x r r r)/3, a chain of six products instead of four:
+// the same accuracy, 5-9 % more time on a saltating bed, docs/benchmarks item 19.)
 SALTATION_INLINE double cbrt_nonneg(double x) {
     uint64_t b;
     std::memcpy(&b, &x, sizeof b);
-    uint64_t third = 0;
-    for (int t = 1; t <= 11; ++t) third += b >> (2 * t);
+    uint64_t third = (b >> 2) + (b >> 4);
+    for (int s = 4; s <= 32; s *= 2) third += third >> s;
     b = 0x553EF0FF289DD796ULL - third;
     double r;
     std::memcpy(&r, &b, sizeof r);
-    for (int step = 0; step < 4; ++step) r *= (4.0 - x * r * r * r) * (1.0 / 3.0);
+    for (int step = 0; step < 4; ++step) {
+        const double xr = x * r, r2 = r * r, r3 = r * (1.0 / 3.0);
+        r = r3 * (4.0 - xr * r2);
+    }
     return x * r * r;
 }
 
