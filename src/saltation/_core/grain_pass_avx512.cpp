@@ -206,6 +206,18 @@ int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, DragBins* bins,
     __m256i top = _mm256_set1_epi32(-1);  // the highest wind cell, per lane
     // A local copy: the other threads' bins may share its cache line.
     DragBins bin = bins ? *bins : DragBins{};
+    // The drag of grains j..j+7. Each group's is computed one group ahead,
+    // so that its chain of products and its square root overlap the rest of
+    // the group before (it reads only the group's own state).
+    const auto drag_of = [&](int j) {
+        const __mmask8 in = lanes_below(hi - j < 8 ? hi - j : 8);
+        const __mmask8 mobile =
+            in & _mm_cmpeq_epi8_mask(_mm_maskz_loadu_epi8(in, a.frozen + j), _mm_setzero_si128());
+        return drag8(*a.wind, j, in, mobile, _mm512_maskz_loadu_pd(in, a.z + j), _mm512_maskz_loadu_pd(in, a.vx + j),
+                     _mm512_maskz_loadu_pd(in, a.vy + j), _mm512_maskz_loadu_pd(in, a.vz + j));
+    };
+    Drag8 ahead{};
+    if (a.wind && lo < hi) ahead = drag_of(lo);
     for (int i = lo; i < hi; i += 8) {
         const int count = hi - i < 8 ? hi - i : 8;
         const __mmask8 in = lanes_below(count);
@@ -245,7 +257,8 @@ int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, DragBins* bins,
         __m512d t[3] = {_mm512_mul_pd(nvi, wx), _mm512_mul_pd(nvi, wy), _mm512_mul_pd(nvi, wz)};
         if (a.wind) {
             // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
-            const Drag8 d8 = drag8(*a.wind, i, in, mobile, _mm512_maskz_loadu_pd(in, a.z + i), vx, vy, vz);
+            const Drag8 d8 = ahead;
+            if (i + 8 < hi) ahead = drag_of(i + 8);
             top = _mm256_max_epi32(top, d8.cell);
             const __m512d fac = d8.factor;
             const __m512d dx = _mm512_mul_pd(_mm512_xor_pd(fac, sign), d8.rx);
