@@ -221,8 +221,8 @@ def test_same_trajectory_on_one_and_two_threads():
 
 def test_small_systems_advance_on_fewer_threads():
     """advance() runs on at most n / grains_per_thread threads, at least 1
-    (SystemParams; 256 by default: on 2 cores a step of 264 grains takes
-    1.6x as long on 2 threads as on 1), and leaves the caller's thread
+    (SystemParams, 512 by default: on 2 cores a step of 264 grains takes
+    1.4-1.6x as long on 2 threads as on 1), and leaves the caller's thread
     count as it found it."""
     rng = np.random.default_rng(5)
     L = 14 * D_M

@@ -42,10 +42,12 @@ struct SystemParams {
     double skin_min = 4e-6;
     double viscous_damping = 0.0;    // 1/s, global -c m v (bed preparation only)
     // advance() runs on at most n / grains_per_thread threads (at least 1;
-    // 0: every thread OpenMP gives it). On 2 cores here a step of 264 grains
-    // takes 9.3 us on 1 thread and 14.6 on 2, of 529 grains 17.8 and 15.8
-    // (docs/benchmarks/README.md, item 19); results do not depend on it.
-    int grains_per_thread = 256;
+    // 0: every thread OpenMP gives it); results do not depend on it. On 2
+    // cores here (benchmarks/thread_crossover.py, docs/benchmarks/README.md
+    // item 19) a step of 264 grains takes 8.9-9.4 us on 1 thread and
+    // 12.9-15.3 on 2; 529 and 846 grains gain 0.96-1.17x from the second
+    // thread, 1 692 grains 1.22-1.32x.
+    int grains_per_thread = 512;
     WindParams wind;
     MeasureParams measure;
 };
