@@ -45,7 +45,7 @@ struct SystemParams {
     // 0: every thread OpenMP gives it); results do not depend on it. On 2
     // cores here (benchmarks/thread_crossover.py, docs/benchmarks/README.md
     // item 19) a step of 264 grains takes 8.9-9.4 us on 1 thread and
-    // 12.9-15.3 on 2; 529 and 846 grains gain 0.96-1.17x from the second
+    // 12.9-15.3 on 2; 529 and 846 grains gain 0.61-1.17x from the second
     // thread, 1 692 grains 1.22-1.32x.
     int grains_per_thread = 512;
     WindParams wind;
