@@ -167,7 +167,10 @@ class Run(_Model):
         "smallest Verlet skin (d_m): each list build gives each grain the skin "
         "800 |v| dt within [skin_min_dm, skin_dm]; equal values fix the skin; "
         "0.005 is the fastest on a bed at rest (docs/benchmarks/README.md)"))
-    threads: Optional[int] = Field(None, ge=1)
+    threads: Optional[int] = Field(None, ge=1, description=(
+        "OpenMP threads for the core (default: OpenMP's); a system uses at most one per 512 "
+        "grains, where more cost more than they give (docs/benchmarks/README.md, item 19); "
+        "results do not depend on it"))
     sample_period: int = Field(10, ge=1, description="steps between scalar samples")
     profile_period: int = Field(100, ge=1, description="steps between profile samples")
 

@@ -213,8 +213,9 @@ int sum_forces_avx512(const GrainPassArgs& args, int lo, int hi, DragBins* bins,
         const __mmask8 in = lanes_below(hi - j < 8 ? hi - j : 8);
         const __mmask8 mobile =
             in & _mm_cmpeq_epi8_mask(_mm_maskz_loadu_epi8(in, a.frozen + j), _mm_setzero_si128());
-        return drag8(*a.wind, j, in, mobile, _mm512_maskz_loadu_pd(in, a.z + j), _mm512_maskz_loadu_pd(in, a.vx + j),
-                     _mm512_maskz_loadu_pd(in, a.vy + j), _mm512_maskz_loadu_pd(in, a.vz + j));
+        return drag8(*a.wind, j, in, mobile, _mm512_maskz_loadu_pd(in, a.z + j),
+                     _mm512_maskz_loadu_pd(in, a.vx + j), _mm512_maskz_loadu_pd(in, a.vy + j),
+                     _mm512_maskz_loadu_pd(in, a.vz + j));
     };
     Drag8 ahead{};
     if (a.wind && lo < hi) ahead = drag_of(lo);

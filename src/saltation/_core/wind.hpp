@@ -50,10 +50,9 @@ inline DragCoefficients drag_coefficients(double d, double rho_f, double mu_f) {
 // (largest seed error 3.4 %), then four Newton steps r <- (r/3)(4 - (x r) r^2),
 // whose first three products are independent, and x^(1/3) = x r^2.
 // Largest error measured against libm over 1e-300..1e300 and 0..10: 7 ulp
-// (8.9e-16 relative); 0 -> 0. (Until the session-12 commit the seed took b/3
-// as the series b/4 + b/16 + ... + b/4^11, 22 operations instead of 11, and
-// each step as r (4 - x r r r)/3, a chain of six products instead of four:
-// the same accuracy, 5-9 % more time on a saltating bed, docs/benchmarks item 19.)
+// (8.9e-16 relative); 0 -> 0. The series b/4 + b/16 + ... + b/4^11 and the
+// step r (4 - x r r r)/3, a chain of six products, are as accurate and
+// slower (docs/benchmarks/README.md, item 19).
 SALTATION_INLINE double cbrt_nonneg(double x) {
     uint64_t b;
     std::memcpy(&b, &x, sizeof b);
