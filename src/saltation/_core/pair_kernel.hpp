@@ -38,6 +38,10 @@ struct PairKernelArgs {
     double dt;                 // history increment v_t dt; 0 leaves it unadvanced
     const double* history_in;  // 3 blocks of `entries`
     double* history_out;       // may equal history_in (updated in place)
+    // Grains: prefetch_ahead grains past each owner, the grain state and
+    // the rows are prefetched (0: not), for beds whose state does not stay
+    // in cache from one step to the next (System::compute_forces).
+    int grains, prefetch_ahead;
 };
 
 // Evaluate entries [k0, k1) and add them to `rows`, which holds only this

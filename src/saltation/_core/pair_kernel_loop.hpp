@@ -23,12 +23,32 @@
 // (the end of the range) are never stored.
 #pragma once
 #include <algorithm>
+#include <cstdint>
 
 #include "contact.hpp"
 #include "neighbors.hpp"  // min_image_lanes
 #include "pair_kernel.hpp"
 
 namespace saltation {
+
+// Prefetch the grain state, and with rows the rows (for writing), of the 8
+// grains of the cache line prefetch_ahead grains past owner i, once per line
+// (line: the last one prefetched). A grain's data are first needed when it
+// is a partner, up to a few hundred grains past its owner in the storage
+// orders of bed.py; fetched from L3 there, they cost the 30 000-grain bed
+// 8-13 % of its step (docs/benchmarks/README.md, item 19).
+SALTATION_INLINE void prefetch_grains_ahead(const PairKernelArgs& a, int i, int64_t& line, const double* rows,
+                                            int first) {
+    const int g = i + a.prefetch_ahead;
+    if (g >= a.grains || g >> 3 == line) return;
+    line = g >> 3;
+    for (const double* base : {a.x, a.y, a.z, a.vx, a.vy, a.vz, a.wx, a.wy, a.wz, a.radius})
+        __builtin_prefetch(base + g);
+    if (!rows) return;
+    // As an integer: the line may lie past this range's rows, which is harmless for a prefetch.
+    const uintptr_t row0 = (uintptr_t)rows + sizeof(double) * kRowWidth * (uintptr_t)((g & ~7) - first);
+    for (int q = 0; q < 8; ++q) __builtin_prefetch((const void*)(row0 + sizeof(double) * kRowWidth * q), 1);
+}
 
 // The separation of the pairs (i, j) of a vector of entries.
 template <class L>
@@ -52,9 +72,9 @@ SALTATION_INLINE Separation<L> separation(const PairKernelArgs& a, const Gi& gi,
 }
 
 // Entries [m0, m1) of the list (kListed false) or entries list[m0..m1)
-// (kListed true, sorted).
+// (kListed true, sorted); with kPrefetch (not listed), prefetch_grains_ahead.
 // Returns the number of overlapping pairs.
-template <class L, bool kListed>
+template <class L, bool kListed, bool kPrefetch = false>
 SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64_t m1, const int32_t* list,
                                   double* rows, int first) {
     // A local copy: the row stores cannot alias it, so its fields stay in registers.
@@ -64,8 +84,10 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
     const int64_t e = a.entries;
     const T zero = L::splat(0.0), one = L::splat(1.0);
     int64_t overlapping = 0;
+    int64_t line = -1;  // prefetch_grains_ahead's
     for (int64_t m = m0; m < m1; m += L::W) {
         const int count = (int)std::min<int64_t>(L::W, m1 - m);
+        if constexpr (kPrefetch) prefetch_grains_ahead(a, a.owner[m], line, rows, first);
         I ks{};  // the entries, when listed
         typename L::O own;
         I j;
@@ -123,14 +145,16 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
 }
 
 // The overlapping entries of [k0, k1) to out; the others' history cleared.
-template <class L>
+template <class L, bool kPrefetch>
 SALTATION_INLINE int64_t pair_overlaps_of(const PairKernelArgs& args, int64_t k0, int64_t k1, int32_t* out) {
     const PairKernelArgs a = args;
     const int64_t e = a.entries;
     const typename L::T zero = L::splat(0.0);
     int64_t kept = 0;
+    int64_t line = -1;  // prefetch_grains_ahead's
     for (int64_t k = k0; k < k1; k += L::W) {
         const int count = (int)std::min<int64_t>(L::W, k1 - k);
+        if constexpr (kPrefetch) prefetch_grains_ahead(a, a.owner[k], line, nullptr, 0);
         const typename L::O own = L::owners(L::load_index(a.owner + k, count), a.owner[k], a.owner[k + count - 1]);
         const auto gi = [&](const double* base) { return L::gather_owners(base, own); };
         const Separation<L> s = separation<L>(a, gi, L::load_index(a.index + k, count));
@@ -145,10 +169,12 @@ SALTATION_INLINE int64_t pair_overlaps_of(const PairKernelArgs& args, int64_t k0
 template <class L>
 struct PairKernelOf {
     static int64_t range(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
+        if (a.prefetch_ahead) return pair_rows<L, false, true>(a, k0, k1, nullptr, rows, first);
         return pair_rows<L, false>(a, k0, k1, nullptr, rows, first);
     }
     static int64_t overlaps(const PairKernelArgs& a, int64_t k0, int64_t k1, int32_t* out) {
-        return pair_overlaps_of<L>(a, k0, k1, out);
+        if (a.prefetch_ahead) return pair_overlaps_of<L, true>(a, k0, k1, out);
+        return pair_overlaps_of<L, false>(a, k0, k1, out);
     }
     static void listed(const PairKernelArgs& a, const int32_t* list, int64_t count, double* rows, int first) {
         pair_rows<L, true>(a, 0, count, list, rows, first);

@@ -204,6 +204,14 @@ inline void wait_until_equal(const int64_t* flag, int64_t value) {
     }
 }
 
+// The pair kernel prefetches kPrefetchAhead grains ahead of its owners
+// (PairKernelArgs) when each thread has at least kPrefetchFromGrains grains,
+// whose state (~550 B a grain) then no longer stays in a 2 MiB L2 from one
+// step to the next. Measured (docs/benchmarks/README.md, item 19): 30 000
+// grains 8-13 % faster on 1 thread; 3 000 grains 2-3 % slower, so below
+// the bound it is off (in between it is not measured).
+constexpr int kPrefetchFromGrains = 8192, kPrefetchAhead = 1024;
+
 // The grains [lo, hi) of thread tid of nth: the same split in every pass of a
 // step, so that each thread updates the grains whose forces it summed. Each
 // share starts at a multiple of kSumBlock (64) grains: its blocks' sums are
@@ -561,7 +569,8 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
                             neighbors.to_frozen.data(), neighbors.pair_coef.data(), e,
                             params.lx, params.ly, cp.kn, cp.kt, cp.mu, cn_scale, ct_scale, dt,
                             neighbors.history.data(),
-                            update_history ? neighbors.history.data() : history_scratch.data()};
+                            update_history ? neighbors.history.data() : history_scratch.data(), n,
+                            n / std::max(1, max_threads()) >= kPrefetchFromGrains ? kPrefetchAhead : 0};
 
     const bool wind_on = params.wind.enabled;
     const int fb = params.wind.feedback_period;
