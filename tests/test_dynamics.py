@@ -219,6 +219,26 @@ def test_same_trajectory_on_one_and_two_threads():
         assert np.array_equal(a, b)
 
 
+def test_prefetching_kernel_gives_the_same_trajectory():
+    """On 8 192 grains per thread or more the pair kernel prefetches the
+    state of the grains ahead (System::compute_forces), which must change
+    nothing: 8 192 grains on 1 thread (prefetching) follow the trajectory
+    they follow on 2 (4 096 each: not), to the bit."""
+    rng = np.random.default_rng(7)
+    L = 28 * D_M
+    p = params(L, L, 40 * D_M, gravity=9.81, dt=DT)
+    pos, vel = random_gas(8192, L, rng, speed=0.3)
+    runs = []
+    for threads in (1, 2):
+        _core.set_num_threads(threads)
+        s = system(p, pos, np.full(8192, D_M), vel=vel)
+        s.advance(300)
+        assert s.overlapping_pairs > 100
+        runs.append((s.positions, s.velocities, s.angular_velocities))
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+
+
 def test_small_systems_advance_on_fewer_threads():
     """advance() runs on at most n / grains_per_thread threads, at least 1
     (SystemParams, 512 by default: on 2 cores a step of 264 grains takes
