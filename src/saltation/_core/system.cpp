@@ -207,9 +207,9 @@ inline void wait_until_equal(const int64_t* flag, int64_t value) {
 // The pair kernel prefetches kPrefetchAhead grains ahead of its owners
 // (PairKernelArgs) when each thread has at least kPrefetchFromGrains grains,
 // whose state (~550 B a grain) then no longer stays in a 2 MiB L2 from one
-// step to the next. Measured (docs/benchmarks/README.md, item 19): 30 000
-// grains 8-13 % faster on 1 thread; 3 000 grains 2-3 % slower, so below
-// the bound it is off (in between it is not measured).
+// step to the next. Measured on 1 thread (docs/benchmarks/README.md, item
+// 19): 3 000 grains 2-3 % slower with it, 6 000 grains about 1 % slower,
+// 12 000 grains 7-13 % faster, 30 000 grains 8-13 % faster.
 constexpr int kPrefetchFromGrains = 8192, kPrefetchAhead = 1024;
 
 // The grains [lo, hi) of thread tid of nth: the same split in every pass of a
