@@ -576,8 +576,8 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
     const int fb = params.wind.feedback_period;
     const bool binning = wind_on && params.wind.feedback && ((steps + 1) % fb == 0);
     const int blocks = (n + kSumBlock - 1) / kSumBlock;
-    std::vector<double> block_sums(2 * (size_t)blocks);
-    const BlockSums sums{block_sums.data(), block_sums.data() + blocks};
+    block_sums_.resize(2 * (size_t)blocks);  // each pass writes every block's sums
+    const BlockSums sums{block_sums_.data(), block_sums_.data() + blocks};
     std::vector<DragBins> bins(binning ? max_threads() : 0);
     std::vector<int> tops(bins.size(), -1);  // each thread's highest wind cell of a grain
     if (binning && binned_cell_.size() != (size_t)n) {
@@ -1017,7 +1017,7 @@ size_t System::memory_bytes() const {
     size_t b = 0;
     for (const auto* v : {&pos, &vel, &omega, &force, &torque, &radius, &mass, &inv_mass,
                           &inv_inertia, &floor_history, &drag_a_, &drag_k_, &drag_rx_, &drag_fac_,
-                          &binned_dx_})
+                          &binned_dx_, &block_sums_})
         b += v->capacity() * sizeof(double);
     b += liftoff.capacity() * sizeof(double);
     b += (drag_cell_.capacity() + binned_cell_.capacity()) * sizeof(int32_t);

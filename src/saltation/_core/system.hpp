@@ -161,6 +161,9 @@ private:
     // The drag binned on feedback steps (DragBins): thread t's from its first grain on.
     AlignedVector<int32_t> binned_cell_;
     AlignedVector<double> binned_dx_;
+    // The drag and ground-force sums of each block of kSumBlock grains of a
+    // force pass (BlockSums: all drag sums, then all ground sums).
+    AlignedVector<double> block_sums_;
     // Add them to the wind's histogram in grain order (threads in grain
     // order), so that it does not depend on the thread count.
     void bin_drag(const std::vector<DragBins>& bins, int top);
