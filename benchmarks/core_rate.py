@@ -99,6 +99,7 @@ def bench_bed(grains: int):
         if grains == 30000:
             _core.set_num_threads(2)
             st = bd.big_settled_state(st)
+        path.parent.mkdir(exist_ok=True)
         np.savez(path, **st)
     with np.load(path) as f:
         st = {k: f[k] for k in f.files}

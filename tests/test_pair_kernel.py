@@ -3,7 +3,9 @@ contact forces, to rounding, on a dense random packing: many overlaps per
 grain, sliding and sticking contacts, spin, and a tail of entries that does
 not fill a vector. The packing starts with 95 % of its listed pairs
 overlapping (one-pass kernel) and expands to under 60 % (two-pass kernel),
-so both paths of every variant are compared."""
+so both paths of every variant are compared. The two AVX-512 forms, with
+gather instructions and with scalar loads, read the same values and so give
+the same trajectory to the bit."""
 
 import numpy as np
 import pytest
@@ -30,7 +32,7 @@ def packing_run(variant):
         overlapping.append(s.overlapping_pairs / len(s.get_state()["nl_index"]))
         return f0, s.forces, s.angular_velocities, s.contacts, overlapping
     finally:
-        _core.set_pair_kernel(_core.pair_kernels()[0])
+        _core.set_pair_kernel("")  # back to the start-up choice
 
 
 def test_variants_agree_with_the_scalar_kernel():
@@ -46,7 +48,24 @@ def test_variants_agree_with_the_scalar_kernel():
         np.testing.assert_array_equal(ref[3], got[3])
 
 
+@pytest.mark.skipif("avx512" not in _core.pair_kernels(), reason="no AVX-512 on this CPU")
+def test_avx512_forms_give_the_same_trajectory_to_the_bit():
+    gathers, loads = packing_run("avx512"), packing_run("avx512_loads")
+    for a, b in zip(gathers[:4], loads[:4]):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.skipif("avx512" not in _core.pair_kernels(), reason="no AVX-512 on this CPU")
+def test_start_up_choice_is_an_avx512_form():
+    gather_ns, loads_ns = _core.partner_read_times()
+    assert gather_ns > 0 and loads_ns > 0
+    _core.set_pair_kernel("")
+    assert _core.pair_kernel() in ("avx512", "avx512_loads")
+    assert _core.vector_grain_pass()
+
+
 def test_unknown_variant_is_refused_with_the_choices():
+    start = _core.pair_kernel()
     with pytest.raises(ValueError, match="cannot run here; this CPU runs: .*scalar"):
         _core.set_pair_kernel("neon")
-    assert _core.pair_kernel() == _core.pair_kernels()[0]
+    assert _core.pair_kernel() == start

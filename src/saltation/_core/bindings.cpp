@@ -3,6 +3,7 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
@@ -100,7 +101,23 @@ NB_MODULE(_core, m) {
     m.def("set_vector_grain_pass", &saltation::set_vector_grain_pass, "on"_a,
           "Allow (default) or forbid the vectorised per-grain passes; for tests.");
     m.def("set_pair_kernel", &saltation::set_pair_kernel_variant, "name"_a,
-          "Use another pair kernel variant (same forces to rounding; for tests and benchmarks).");
+          "Use another pair kernel variant (same forces to rounding; for tests and benchmarks); "
+          "'' goes back to the one chosen at start-up.");
+    m.def(
+        "partner_read_times",
+        []() -> std::pair<double, double> {
+#ifdef SALTATION_AVX512_KERNEL
+            const auto v = saltation::pair_kernel_variants();
+            if (std::find(v.begin(), v.end(), "avx512") != v.end()) {
+                const saltation::PartnerReadTimes t = saltation::time_partner_reads();
+                return {t.gather_ns, t.loads_ns};
+            }
+#endif
+            throw std::runtime_error("partner_read_times: this CPU runs no AVX-512 pair kernel");
+        },
+        "(gather_ns, loads_ns): ns to read one vector of entries' partner data (10 x 8 doubles "
+        "from L1) with gather instructions and with scalar loads, the probe that picks between "
+        "avx512 and avx512_loads at start-up.");
     m.def("get_max_threads", []() {
 #ifdef _OPENMP
         return omp_get_max_threads();

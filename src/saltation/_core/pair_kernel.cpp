@@ -8,7 +8,7 @@
 namespace saltation {
 
 #ifdef SALTATION_AVX512_KERNEL
-extern const PairKernelFunctions pair_kernel_avx512;  // pair_kernel_avx512.cpp
+extern const PairKernelFunctions pair_kernel_avx512, pair_kernel_avx512_loads;  // pair_kernel_avx512.cpp
 #endif
 #ifdef SALTATION_AVX2_KERNEL
 extern const PairKernelFunctions pair_kernel_avx2;  // pair_kernel_avx2.cpp
@@ -58,9 +58,10 @@ std::vector<Variant> variants() {
     std::vector<Variant> v;
 #ifdef SALTATION_AVX512_KERNEL
     // AVX-512 F, DQ, BW and VL: the x86-64-v4 level the kernel is built for.
-    v.push_back({"avx512", &pair_kernel_avx512,
-                 __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-                     __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl")});
+    const bool v4 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+                    __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
+    v.push_back({"avx512", &pair_kernel_avx512, v4});
+    v.push_back({"avx512_loads", &pair_kernel_avx512_loads, v4});
 #endif
 #ifdef SALTATION_AVX2_KERNEL
     v.push_back({"avx2", &pair_kernel_avx2,
@@ -77,7 +78,22 @@ const Variant* find_variant(const std::string& name) {
     return nullptr;
 }
 
-const Variant* chosen = find_variant("");  // the widest this CPU runs
+// The widest variant this CPU runs; of the AVX-512 pair, the loads form where
+// it reads partner data at least 20 % faster than the gathers (a margin over
+// the probe's noise: the two are about even on CPUs with fast gathers).
+const Variant* default_variant() {
+    const Variant* v = find_variant("");
+#ifdef SALTATION_AVX512_KERNEL
+    if (std::strcmp(v->name, "avx512") == 0) {
+        const PartnerReadTimes t = time_partner_reads();
+        if (t.loads_ns < 0.8 * t.gather_ns) v = find_variant("avx512_loads");
+    }
+#endif
+    return v;
+}
+
+const Variant* const default_choice = default_variant();
+const Variant* chosen = default_choice;
 }  // namespace
 
 int64_t pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* rows, int first) {
@@ -108,10 +124,10 @@ bool vector_grains_allowed = true;
 
 void set_vector_grain_pass(bool on) { vector_grains_allowed = on; }
 
-bool vector_grain_pass() { return vector_grains_allowed && std::strcmp(chosen->name, "avx512") == 0; }
+bool vector_grain_pass() { return vector_grains_allowed && std::strncmp(chosen->name, "avx512", 6) == 0; }
 
 void set_pair_kernel_variant(const std::string& name) {
-    const Variant* v = name.empty() ? nullptr : find_variant(name);
+    const Variant* v = name.empty() ? default_choice : find_variant(name);
     if (!v) {
         std::string ok;
         for (const std::string& n : pair_kernel_variants()) ok += (ok.empty() ? "" : ", ") + n;

@@ -66,14 +66,23 @@ struct PairKernelFunctions {
 };
 
 // The kernel is built for several instruction sets, which give the same forces
-// to rounding: "avx512" (8 entries at a time), "avx2" (4) and "scalar" (1). The
-// widest this CPU runs is used unless another is chosen (for tests and
-// benchmarks); the choice holds for the whole process. With "avx512" the
+// to rounding: "avx512" (8 entries at a time), "avx2" (4) and "scalar" (1).
+// "avx512_loads" is "avx512" with the partners' data read by scalar loads in
+// place of gather instructions, to the bit the same. The widest this CPU runs
+// is used, of the two AVX-512 forms the one time_partner_reads finds faster,
+// unless another is chosen (for tests and benchmarks; "" goes back to that
+// default); the choice holds for the whole process. With "avx512" the
 // first half kick and drift, the per-grain totals (grain_pass.hpp) and the
 // neighbour search's candidate test (neighbor_search.hpp) run 8 at a time too.
 std::vector<std::string> pair_kernel_variants();  // those this CPU can run, widest first
 std::string pair_kernel_variant();
 void set_pair_kernel_variant(const std::string& name);  // std::invalid_argument if not runnable
+// ns for the reads of one vector of entries' partner data (10 x 8 doubles,
+// from L1) with gather instructions and with scalar loads; AVX-512 CPUs only.
+struct PartnerReadTimes {
+    double gather_ns, loads_ns;
+};
+PartnerReadTimes time_partner_reads();
 // Whether those passes run 8 at a time: with the avx512 variant unless
 // switched off (for the test that compares them with the scalar ones).
 bool vector_grain_pass();

@@ -4,12 +4,29 @@
 // nothing but this kernel, so no shared inline function is built with them.
 #include <immintrin.h>
 
+#include <algorithm>
+#include <chrono>
+
 #include "avx512_util.hpp"
 #include "pair_kernel_loop.hpp"
 
 namespace saltation {
 
 namespace {
+// The 8 lanes of an index vector, in memory, for loads one lane at a time.
+struct Lanes32 {
+    alignas(32) int32_t k[8];
+    explicit SALTATION_INLINE Lanes32(__m256i v) { _mm256_store_si256((__m256i*)k, v); }
+};
+
+// kGatherInstructions: read base[index] per lane with the gather instructions
+// (vgatherdpd, vpgatherdd), or with eight scalar loads put together. The two
+// read the same values, so their results are the same to the bit; which is
+// faster depends on the CPU: where the microcode that mitigates Gather Data
+// Sampling ("Downfall", Skylake to Ice Lake) runs, a gather of 8 doubles
+// takes about 35 cycles, over twice the loads (docs/benchmarks/README.md,
+// item 20). pair_kernel.cpp times both at start-up and uses the faster.
+template <bool kGatherInstructions>
 struct Avx512Lanes : Avx512MaskLanes {
     static constexpr int W = 8;
     using I = __m256i;
@@ -26,10 +43,22 @@ struct Avx512Lanes : Avx512MaskLanes {
         return _mm256_maskz_loadu_epi32(lanes_below(count), p);  // lanes past count read grain 0
     }
     static SALTATION_INLINE I gather_index(const int32_t* base, I k) {
-        return _mm256_i32gather_epi32((const int*)base, k, 4);
+        if constexpr (kGatherInstructions) {
+            return _mm256_i32gather_epi32((const int*)base, k, 4);
+        } else {
+            const Lanes32 l(k);
+            return _mm256_setr_epi32(base[l.k[0]], base[l.k[1]], base[l.k[2]], base[l.k[3]], base[l.k[4]],
+                                     base[l.k[5]], base[l.k[6]], base[l.k[7]]);
+        }
     }
     static SALTATION_INLINE T gather(const double* base, I idx) {
-        return (T)_mm512_i32gather_pd(idx, base, 8);
+        if constexpr (kGatherInstructions) {
+            return (T)_mm512_i32gather_pd(idx, base, 8);
+        } else {
+            const Lanes32 l(idx);
+            return (T)_mm512_setr_pd(base[l.k[0]], base[l.k[1]], base[l.k[2]], base[l.k[3]], base[l.k[4]],
+                                     base[l.k[5]], base[l.k[6]], base[l.k[7]]);
+        }
     }
     // The owners of 8 entries in order are sorted, and usually span fewer
     // than 8 grains: then one masked load of base[lowest..highest] and a
@@ -77,11 +106,18 @@ struct Avx512Lanes : Avx512MaskLanes {
         const __m512i f = _mm512_cvtepu8_epi64(_mm_maskz_loadu_epi8(lanes_below(count), p));
         return _mm512_test_epi64_mask(f, f);
     }
-    static SALTATION_INLINE M gather_flags(const uint8_t* base, I k) {  // reads 3 bytes past base[k]
-        const __m256i bytes = _mm256_and_si256(_mm256_i32gather_epi32((const int*)base, k, 1),
-                                               _mm256_set1_epi32(0xFF));
-        const __m512i f = _mm512_cvtepi32_epi64(bytes);
-        return _mm512_test_epi64_mask(f, f);
+    static SALTATION_INLINE M gather_flags(const uint8_t* base, I k) {
+        if constexpr (kGatherInstructions) {  // reads 3 bytes past base[k]
+            const __m256i bytes = _mm256_and_si256(_mm256_i32gather_epi32((const int*)base, k, 1),
+                                                   _mm256_set1_epi32(0xFF));
+            const __m512i f = _mm512_cvtepi32_epi64(bytes);
+            return _mm512_test_epi64_mask(f, f);
+        } else {
+            const Lanes32 l(k);
+            unsigned m = 0;
+            for (int q = 0; q < 8; ++q) m |= (base[l.k[q]] != 0) << q;
+            return (M)m;
+        }
     }
     // Transpose the 8 slot vectors into 8 rows (one per lane), then add each
     // lane's row to its owner's and the mirrored row to its partner's.
@@ -106,6 +142,40 @@ struct Avx512Lanes : Avx512MaskLanes {
 };
 }  // namespace
 
-extern const PairKernelFunctions pair_kernel_avx512 = PairKernelOf<Avx512Lanes>::functions;
+extern const PairKernelFunctions pair_kernel_avx512 = PairKernelOf<Avx512Lanes<true>>::functions;
+extern const PairKernelFunctions pair_kernel_avx512_loads = PairKernelOf<Avx512Lanes<false>>::functions;
+
+namespace {
+// Seconds for `rounds` rounds of 10 reads of 8 doubles (the partner reads of
+// one vector of entries) from an L1-resident table, the best of 5.
+template <bool kGatherInstructions>
+double partner_read_seconds(const double* table, const int32_t* lanes, int rounds) {
+    double best = 1e30;
+    for (int rep = 0; rep < 5; ++rep) {
+        const auto t0 = std::chrono::steady_clock::now();
+        v8d sum{};
+        for (int r = 0; r < rounds; ++r) {
+            __m256i idx = _mm256_load_si256((const __m256i*)(lanes + 8 * (r & 15)));
+            for (int f = 0; f < 10; ++f) sum += Avx512Lanes<kGatherInstructions>::gather(table + 64 * f, idx);
+        }
+        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        volatile double keep = sum[0];  // the reads are not optimized away
+        (void)keep;
+        best = std::min(best, s);
+    }
+    return best;
+}
+}  // namespace
+
+PartnerReadTimes time_partner_reads() {
+    alignas(64) static double table[1024];
+    alignas(32) static int32_t lanes[128];
+    for (int q = 0; q < 1024; ++q) table[q] = 1.0 / (q + 1);
+    for (int q = 0; q < 128; ++q) lanes[q] = (q * 389) % 384;  // 16 vectors of scattered indices
+    constexpr int kRounds = 2000;
+    const double g = partner_read_seconds<true>(table, lanes, kRounds);
+    const double l = partner_read_seconds<false>(table, lanes, kRounds);
+    return {g / kRounds * 1e9, l / kRounds * 1e9};
+}
 
 }  // namespace saltation
