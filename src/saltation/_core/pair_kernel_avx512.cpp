@@ -20,7 +20,9 @@ struct Lanes32 {
 };
 
 // kGatherInstructions: read base[index] per lane with the gather instructions
-// (vgatherdpd, vpgatherdd), or with eight scalar loads put together. The two
+// (vgatherdpd, vpgatherdd), or with eight loads, each broadcast into its lane
+// (a masked vbroadcastsd from memory: a load and a blend that can issue on
+// either vector port, where inserting pairs of lanes keeps port 5 busy). The two
 // read the same values, so their results are the same to the bit; which is
 // faster depends on the CPU: where the microcode that mitigates Gather Data
 // Sampling ("Downfall", Skylake to Ice Lake) runs, a gather of 8 doubles
@@ -47,8 +49,11 @@ struct Avx512Lanes : Avx512MaskLanes {
             return _mm256_i32gather_epi32((const int*)base, k, 4);
         } else {
             const Lanes32 l(k);
-            return _mm256_setr_epi32(base[l.k[0]], base[l.k[1]], base[l.k[2]], base[l.k[3]], base[l.k[4]],
-                                     base[l.k[5]], base[l.k[6]], base[l.k[7]]);
+            __m256i v = _mm256_set1_epi32(base[l.k[0]]);
+#pragma GCC unroll 8
+            for (int q = 1; q < 8; ++q)
+                v = _mm256_mask_set1_epi32(v, (__mmask8)(1u << q), base[l.k[q]]);
+            return v;
         }
     }
     static SALTATION_INLINE T gather(const double* base, I idx) {
@@ -56,8 +61,11 @@ struct Avx512Lanes : Avx512MaskLanes {
             return (T)_mm512_i32gather_pd(idx, base, 8);
         } else {
             const Lanes32 l(idx);
-            return (T)_mm512_setr_pd(base[l.k[0]], base[l.k[1]], base[l.k[2]], base[l.k[3]], base[l.k[4]],
-                                     base[l.k[5]], base[l.k[6]], base[l.k[7]]);
+            __m512d v = _mm512_set1_pd(base[l.k[0]]);
+#pragma GCC unroll 8
+            for (int q = 1; q < 8; ++q)
+                v = _mm512_mask_broadcastsd_pd(v, (__mmask8)(1u << q), _mm_load_sd(base + l.k[q]));
+            return (T)v;
         }
     }
     // The owners of 8 entries in order are sorted, and usually span fewer
