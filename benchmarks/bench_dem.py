@@ -27,8 +27,10 @@ then 2 000 steps to relax the seams).
   contacts only": the same saltating state with the wind off, so that the
   W2 rows over it are the cost of the wind coupling alone.
 
-Each saltation row is the best of 3 repeats of --steps steps (this shared
-machine's run-to-run spread reaches 30 %); LAMMPS runs once per row.
+Each saltation row is the best of 3 repeats of --steps steps, timed in
+rounds that take every row in turn once all of them are set up (this
+shared machine's speed drifts by up to 50 % over minutes, and rows timed
+one after another inherited that drift); LAMMPS runs once per row.
 Prints a Markdown table and writes it with machine details to --out.
 """
 
@@ -72,13 +74,28 @@ def with_lammps_damping(scn: Scenario) -> Scenario:
     return scn.model_copy(update={"contact": contact})
 
 
-def time_ours(system, steps, repeats=3):
-    system.advance(200)
-    best = math.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        system.advance(steps)
-        best = min(best, (time.perf_counter() - t) / steps / system.n)
+def skins(s) -> tuple[float, float]:
+    """The median and largest neighbour-list skin (m) of System s's mobile grains."""
+    h = s.get_state()["nl_half_skin"][s.frozen == 0]
+    return 2 * float(np.median(h)), 2 * float(h.max())
+
+
+def time_rows(systems, steps, rounds=3):
+    """Seconds per particle-step of each (System, threads) in `systems`, the
+    best of `rounds`. Each round times every row once, in turn, so that the
+    machine's drift over the run (up to 50 % here) falls on all rows alike
+    and the ratios between rows (W2 / W1, 2 threads / 1, 30 000 / 3 000
+    grains) compare times taken minutes apart at most."""
+    for s, threads in systems:
+        _core.set_num_threads(threads)
+        s.advance(200)
+    best = [math.inf] * len(systems)
+    for _ in range(rounds):
+        for k, (s, threads) in enumerate(systems):
+            _core.set_num_threads(threads)
+            t = time.perf_counter()
+            s.advance(steps)
+            best[k] = min(best[k], (time.perf_counter() - t) / steps / s.n)
     return best
 
 
@@ -163,7 +180,7 @@ def main():
     salt = small_saltating_state(small_bed, dt, a.saltation_time)
     cases = {"3000": (SMALL, settled, salt), "30000": (BIG, big_settled, big_saltating_state(salt))}
 
-    rows = []
+    rows, systems = [], []
     tmp = Path(tempfile.mkdtemp(prefix="saltation-bench-"))
     for label, (scn, bed_state, salt_state) in cases.items():
         variants = {  # name: (scenario, state, wind, feedback)
@@ -180,9 +197,7 @@ def main():
                 prm.wind.ustar = USTAR
                 prm.wind.feedback = fb
                 s = system_from_state(prm, st, rho)
-                ours = time_ours(s, a.steps)
-                h = s.get_state()["nl_half_skin"][s.frozen == 0]
-                skin = (2 * float(np.median(h)), 2 * float(h.max()))  # typical, largest
+                systems.append((s, threads))
                 peers = []
                 if a.lammps_python and "lammps-damping" in name:
                     drag = None
@@ -190,14 +205,18 @@ def main():
                         w = prm.wind
                         drag = {"ustar": w.ustar, "kappa": w.kappa, "z0": w.z0, "h0": s.h0,
                                 "rho_f": w.rho_f, "mu_f": w.mu_f}
-                    skins = [LAMMPS_SKIN_DM * sc.d_m] + ([skin[0]] if not wind else [])
-                    for k, sk in enumerate(skins):
+                    # at rest, also saltation's median skin: the same pairs examined
+                    peer_skins = [LAMMPS_SKIN_DM * sc.d_m] + ([skins(s)[0]] if not wind else [])
+                    for k, sk in enumerate(peer_skins):
                         data, pfile = lammps_peer.write_inputs(
                             tmp, f"{label}-{name[:2]}-{k}", st["pos"], st["radii"], rho,
                             sc.lengths(), lammps_params(sc, dt, sk, drag), velocities=st["vel"])
                         peers.append((sk, time_lammps(a.lammps_python, threads, data, pfile, a.steps)))
-                rows.append((label, s.n, name, threads, ours, s.memory_bytes / s.n, skin, peers))
+                rows.append((label, s.n, name, threads, peers))
                 print(rows[-1], flush=True)
+    # memory and skins as the timed steps left them
+    rows = [r[:4] + (t, s.memory_bytes / s.n, skins(s), r[4])
+            for r, t, (s, _) in zip(rows, time_rows(systems, a.steps), systems)]
 
     d_m = SMALL.d_m
     lines = ["| grains | work | threads (ranks) | saltation s/particle-step | steps/s | core B/grain "
