@@ -2,6 +2,7 @@
 
     python benchmarks/core_rate.py LABEL [--state settled|saltating] [--threads N ...]
                                    [--bed 2644|3000|30000] [--core PATH] [--list-builds]
+                                   [--alternate [--kernels VARIANT ...]]
 
 settled: the 20 x 8 d_m, delta0 = 15 d_m bed (2 644 grains), poured once and
 cached in beds/, contacts only; --bed 3000 or 30000 takes bench_dem's W1 bed
@@ -18,6 +19,11 @@ the least disturbed). Used to compare builds of different commits
 (docs/benchmarks/README.md). --list-builds also times neighbour-list builds
 alone: 200 steps each forced to rebuild (set_positions invalidates the
 list), less 200 plain steps, per build.
+
+--alternate times every thread count of --threads, with each pair kernel
+variant of --kernels (for instance avx512 avx512_loads; default the one in
+use), alternately in one process, round by round (6 rounds of 2 000
+steps): this machine's drift disturbs that far less than separate runs.
 
 --core PATH loads the core from a built extension module (for instance the
 _core*.so of `pip install --no-deps --target DIR` from a worktree of another
@@ -120,6 +126,33 @@ def list_build_seconds(s, count: int = 200) -> float:
     return (forced - (time.perf_counter() - t)) / count
 
 
+def time_alternating(configs, params, st, rho, label, rounds=6, steps=2000):
+    """(pair kernel variant, threads) configurations on one state, alternating:
+    each of `rounds` rounds times `steps` steps of every configuration in
+    turn, each on a System of its own, so that the machine's drift falls on
+    all alike. Prints each one's best and median round and, per round, its
+    time per step over the first configuration's."""
+    systems = []
+    for k, threads in configs:
+        _core.set_pair_kernel(k)
+        _core.set_num_threads(threads)
+        systems.append(system_from_state(params, st, rho))
+        systems[-1].advance(1000)
+    times = [[] for _ in configs]
+    for _ in range(rounds):
+        for (k, threads), s, t in zip(configs, systems, times):
+            _core.set_pair_kernel(k)
+            _core.set_num_threads(threads)
+            t0 = time.perf_counter()
+            s.advance(steps)
+            t.append((time.perf_counter() - t0) / steps / s.n)
+    _core.set_pair_kernel("")
+    for (k, threads), t in zip(configs, times):
+        per_round = " ".join(f"{a / b:.2f}" for a, b in zip(t, times[0]))
+        print(f"[{label}] {k}, {threads} thread(s): best {min(t):.3g}, median {statistics.median(t):.3g} "
+              f"s/particle-step; over the first per round: {per_round}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("label", nargs="?", default="this build")
@@ -127,6 +160,11 @@ def main():
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--core", help="path of a built _core extension module to time instead")
     ap.add_argument("--list-builds", action="store_true", help="also time neighbour-list builds")
+    ap.add_argument("--alternate", action="store_true",
+                    help="time every (kernel, threads) pair alternately in one process instead")
+    ap.add_argument("--kernels", nargs="+", metavar="VARIANT",
+                    help="with --alternate: these pair kernel variants of this build "
+                    "(_core.pair_kernels()); default the one in use")
     ap.add_argument("--bed", type=int, choices=(2644, 3000, 30000), default=2644,
                     help="2644: this script's bed; 3000, 30000: bench_dem's W1 beds (settled only)")
     a = ap.parse_args()
@@ -143,6 +181,11 @@ def main():
     else:
         st = cached_saltating_state()
         params = wind_params()
+    if a.alternate:
+        kernels = a.kernels or [_core.pair_kernel()]
+        time_alternating([(k, th) for th in a.threads for k in kernels], params, st, rho,
+                         f"{a.label}, {a.state} {a.bed}")
+        return
     for threads in a.threads:
         _core.set_num_threads(threads)
         s = system_from_state(params, st, rho)

@@ -80,7 +80,7 @@ const Variant* find_variant(const std::string& name) {
 
 // The widest variant this CPU runs; of the AVX-512 pair, the loads form where
 // it reads partner data at least 20 % faster than the gathers (a margin over
-// the probe's noise: the two are about even on CPUs with fast gathers).
+// the probe's noise; elsewhere the kernel as it was measured in sessions 1-12).
 const Variant* default_variant() {
     const Variant* v = find_variant("");
 #ifdef SALTATION_AVX512_KERNEL
