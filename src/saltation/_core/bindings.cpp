@@ -97,7 +97,7 @@ NB_MODULE(_core, m) {
     m.def("pair_kernel", &saltation::pair_kernel_variant, "The pair kernel variant in use.");
     m.def("vector_grain_pass", &saltation::vector_grain_pass,
           "Whether the kick and drift, the per-grain totals and the neighbour search run 8 "
-          "grains at a time (avx512 variant).");
+          "grains at a time (either AVX-512 variant).");
     m.def("set_vector_grain_pass", &saltation::set_vector_grain_pass, "on"_a,
           "Allow (default) or forbid the vectorised per-grain passes; for tests.");
     m.def("set_pair_kernel", &saltation::set_pair_kernel_variant, "name"_a,

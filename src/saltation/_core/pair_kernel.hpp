@@ -71,7 +71,7 @@ struct PairKernelFunctions {
 // place of gather instructions, to the bit the same. The widest this CPU runs
 // is used, of the two AVX-512 forms the one time_partner_reads finds faster,
 // unless another is chosen (for tests and benchmarks; "" goes back to that
-// default); the choice holds for the whole process. With "avx512" the
+// default); the choice holds for the whole process. With either AVX-512 form the
 // first half kick and drift, the per-grain totals (grain_pass.hpp) and the
 // neighbour search's candidate test (neighbor_search.hpp) run 8 at a time too.
 std::vector<std::string> pair_kernel_variants();  // those this CPU can run, widest first
@@ -83,7 +83,7 @@ struct PartnerReadTimes {
     double gather_ns, loads_ns;
 };
 PartnerReadTimes time_partner_reads();
-// Whether those passes run 8 at a time: with the avx512 variant unless
+// Whether those passes run 8 at a time: with an AVX-512 variant unless
 // switched off (for the test that compares them with the scalar ones).
 bool vector_grain_pass();
 void set_vector_grain_pass(bool on);

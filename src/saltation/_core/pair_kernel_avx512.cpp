@@ -21,8 +21,9 @@ struct Lanes32 {
 
 // kGatherInstructions: read base[index] per lane with the gather instructions
 // (vgatherdpd, vpgatherdd), or with eight loads, each broadcast into its lane
-// (a masked vbroadcastsd from memory: a load and a blend that can issue on
-// either vector port, where inserting pairs of lanes keeps port 5 busy). The two
+// (a masked vbroadcastsd from memory: a load and a blend on either vector
+// port; the start-up probe reads faster so than by inserting pairs of lanes,
+// which all issue on port 5, and in the kernel the two are even). The two
 // read the same values, so their results are the same to the bit; which is
 // faster depends on the CPU: where the microcode that mitigates Gather Data
 // Sampling ("Downfall", Skylake to Ice Lake) runs, a gather of 8 doubles
