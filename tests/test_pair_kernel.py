@@ -3,9 +3,9 @@ contact forces, to rounding, on a dense random packing: many overlaps per
 grain, sliding and sticking contacts, spin, and a tail of entries that does
 not fill a vector. The packing starts with 95 % of its listed pairs
 overlapping (one-pass kernel) and expands to under 60 % (two-pass kernel),
-so both paths of every variant are compared. The two AVX-512 forms, with
-gather instructions and with scalar loads, read the same values and so give
-the same trajectory to the bit."""
+so both paths of every variant are compared. The two forms of the AVX-512
+and of the AVX2 kernel, with gather instructions and with scalar loads,
+read the same values and so give the same trajectory to the bit."""
 
 import numpy as np
 import pytest
@@ -48,20 +48,26 @@ def test_variants_agree_with_the_scalar_kernel():
         np.testing.assert_array_equal(ref[3], got[3])
 
 
-@pytest.mark.skipif("avx512" not in _core.pair_kernels(), reason="no AVX-512 on this CPU")
-def test_avx512_forms_give_the_same_trajectory_to_the_bit():
-    gathers, loads = packing_run("avx512"), packing_run("avx512_loads")
+@pytest.mark.parametrize("isa", ["avx512", "avx2"])
+def test_gather_and_load_forms_give_the_same_trajectory_to_the_bit(isa):
+    if isa not in _core.pair_kernels():
+        pytest.skip(f"this CPU does not run {isa}")
+    gathers, loads = packing_run(isa), packing_run(isa + "_loads")
     for a, b in zip(gathers[:4], loads[:4]):
         np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.skipif("avx512" not in _core.pair_kernels(), reason="no AVX-512 on this CPU")
-def test_start_up_choice_is_an_avx512_form():
-    gather_ns, loads_ns = _core.partner_read_times()
-    assert gather_ns > 0 and loads_ns > 0
+def test_start_up_choice_is_a_form_of_the_widest_kernel():
+    widest = _core.pair_kernels()[0]
     _core.set_pair_kernel("")
-    assert _core.pair_kernel() in ("avx512", "avx512_loads")
-    assert _core.vector_grain_pass()
+    assert _core.pair_kernel() in (widest, widest + "_loads")
+    assert _core.vector_grain_pass() == widest.startswith("avx512")
+    for isa in ("avx512", "avx2"):
+        if isa in _core.pair_kernels():
+            gather_ns, loads_ns = _core.partner_read_times(isa)
+            assert gather_ns > 0 and loads_ns > 0
+    with pytest.raises(ValueError, match="isa must be avx512 or avx2"):
+        _core.partner_read_times("scalar")
 
 
 def test_unknown_variant_is_refused_with_the_choices():

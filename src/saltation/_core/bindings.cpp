@@ -105,19 +105,25 @@ NB_MODULE(_core, m) {
           "'' goes back to the one chosen at start-up.");
     m.def(
         "partner_read_times",
-        []() -> std::pair<double, double> {
-#ifdef SALTATION_AVX512_KERNEL
+        [](const std::string& isa) -> std::pair<double, double> {
             const auto v = saltation::pair_kernel_variants();
-            if (std::find(v.begin(), v.end(), "avx512") != v.end()) {
-                const saltation::PartnerReadTimes t = saltation::time_partner_reads();
-                return {t.gather_ns, t.loads_ns};
-            }
+            const bool runs = std::find(v.begin(), v.end(), isa) != v.end();
+            saltation::PartnerReadTimes t{0.0, 0.0};
+#ifdef SALTATION_AVX512_KERNEL
+            if (runs && isa == "avx512") t = saltation::time_partner_reads();
 #endif
-            throw std::runtime_error("partner_read_times: this CPU runs no AVX-512 pair kernel");
+#ifdef SALTATION_AVX2_KERNEL
+            if (runs && isa == "avx2") t = saltation::time_partner_reads_avx2();
+#endif
+            if (t.gather_ns <= 0.0)
+                throw std::invalid_argument("partner_read_times: isa must be avx512 or avx2 and run "
+                                            "on this CPU, not '" + isa + "'");
+            return {t.gather_ns, t.loads_ns};
         },
+        "isa"_a = "avx512",
         "(gather_ns, loads_ns): ns to read one vector of entries' partner data (10 x 8 doubles "
-        "from L1) with gather instructions and with scalar loads, the probe that picks between "
-        "avx512 and avx512_loads at start-up.");
+        "for avx512, 10 x 4 for avx2, from L1) with gather instructions and with scalar loads, "
+        "the probe that picks between the ISA's two kernel forms at start-up.");
     m.def("get_max_threads", []() {
 #ifdef _OPENMP
         return omp_get_max_threads();

@@ -11,7 +11,7 @@ namespace saltation {
 extern const PairKernelFunctions pair_kernel_avx512, pair_kernel_avx512_loads;  // pair_kernel_avx512.cpp
 #endif
 #ifdef SALTATION_AVX2_KERNEL
-extern const PairKernelFunctions pair_kernel_avx2;  // pair_kernel_avx2.cpp
+extern const PairKernelFunctions pair_kernel_avx2, pair_kernel_avx2_loads;  // pair_kernel_avx2.cpp
 #endif
 
 namespace {
@@ -64,8 +64,9 @@ std::vector<Variant> variants() {
     v.push_back({"avx512_loads", &pair_kernel_avx512_loads, v4});
 #endif
 #ifdef SALTATION_AVX2_KERNEL
-    v.push_back({"avx2", &pair_kernel_avx2,
-                 __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")});
+    const bool v3 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    v.push_back({"avx2", &pair_kernel_avx2, v3});
+    v.push_back({"avx2_loads", &pair_kernel_avx2_loads, v3});
 #endif
     v.push_back({"scalar", &PairKernelOf<ScalarRowLanes>::functions, true});
     return v;
@@ -78,17 +79,20 @@ const Variant* find_variant(const std::string& name) {
     return nullptr;
 }
 
-// The widest variant this CPU runs; of the AVX-512 pair, the loads form where
-// it reads partner data at least 20 % faster than the gathers (a margin over
-// the probe's noise; elsewhere the kernel as it was measured in sessions 1-12).
+// The widest variant this CPU runs; of an AVX-512 or AVX2 pair, the loads
+// form where it reads partner data at least 20 % faster than the gathers (a
+// margin over the probe's noise; elsewhere the kernel as it was measured in
+// sessions 1-12).
 const Variant* default_variant() {
     const Variant* v = find_variant("");
+    PartnerReadTimes t{0.0, 0.0};
 #ifdef SALTATION_AVX512_KERNEL
-    if (std::strcmp(v->name, "avx512") == 0) {
-        const PartnerReadTimes t = time_partner_reads();
-        if (t.loads_ns < 0.8 * t.gather_ns) v = find_variant("avx512_loads");
-    }
+    if (std::strcmp(v->name, "avx512") == 0) t = time_partner_reads();
 #endif
+#ifdef SALTATION_AVX2_KERNEL
+    if (std::strcmp(v->name, "avx2") == 0) t = time_partner_reads_avx2();
+#endif
+    if (t.loads_ns > 0.0 && t.loads_ns < 0.8 * t.gather_ns) v = find_variant(std::string(v->name) + "_loads");
     return v;
 }
 

@@ -67,9 +67,10 @@ struct PairKernelFunctions {
 
 // The kernel is built for several instruction sets, which give the same forces
 // to rounding: "avx512" (8 entries at a time), "avx2" (4) and "scalar" (1).
-// "avx512_loads" is "avx512" with the partners' data read by scalar loads in
-// place of gather instructions, to the bit the same. The widest this CPU runs
-// is used, of the two AVX-512 forms the one time_partner_reads finds faster,
+// "avx512_loads" and "avx2_loads" are "avx512" and "avx2" with the partners'
+// data read by scalar loads in place of gather instructions, to the bit the
+// same. The widest this CPU runs is used, of its two forms the one
+// time_partner_reads (time_partner_reads_avx2) finds faster,
 // unless another is chosen (for tests and benchmarks; "" goes back to that
 // default); the choice holds for the whole process. With either AVX-512 form the
 // first half kick and drift, the per-grain totals (grain_pass.hpp) and the
@@ -83,6 +84,7 @@ struct PartnerReadTimes {
     double gather_ns, loads_ns;
 };
 PartnerReadTimes time_partner_reads();
+PartnerReadTimes time_partner_reads_avx2();  // the same for the AVX2 forms; AVX2 CPUs only
 // Whether those passes run 8 at a time: with an AVX-512 variant unless
 // switched off (for the test that compares them with the scalar ones).
 bool vector_grain_pass();

@@ -15,6 +15,12 @@ typedef double v4d __attribute__((vector_size(32)));
 typedef long long v4l __attribute__((vector_size(32)));
 typedef unsigned long long v4u __attribute__((vector_size(32)));
 
+// kGatherInstructions: read base[index] per lane with the gather instructions,
+// or with four scalar loads put together: the same values, so the same
+// results to the bit (pair_kernel_avx512.cpp has the why: gathers are slow
+// under the Downfall microcode, which AVX2-only CPUs of those generations
+// run too).
+template <bool kGatherInstructions>
 struct Avx2Lanes {
     static constexpr int W = 4;
     using T = v4d;
@@ -45,10 +51,22 @@ struct Avx2Lanes {
         return _mm_maskload_epi32(p, first32(count));  // lanes past count read grain 0
     }
     static SALTATION_INLINE I gather_index(const int32_t* base, I k) {
-        return _mm_i32gather_epi32((const int*)base, k, 4);
+        if constexpr (kGatherInstructions) {
+            return _mm_i32gather_epi32((const int*)base, k, 4);
+        } else {
+            alignas(16) int32_t l[4];
+            _mm_store_si128((__m128i*)l, k);
+            return _mm_setr_epi32(base[l[0]], base[l[1]], base[l[2]], base[l[3]]);
+        }
     }
     static SALTATION_INLINE T gather(const double* base, I idx) {
-        return (T)_mm256_i32gather_pd(base, idx, 8);
+        if constexpr (kGatherInstructions) {
+            return (T)_mm256_i32gather_pd(base, idx, 8);
+        } else {
+            alignas(16) int32_t l[4];
+            _mm_store_si128((__m128i*)l, idx);
+            return (T)_mm256_setr_pd(base[l[0]], base[l[1]], base[l[2]], base[l[3]]);
+        }
     }
     static SALTATION_INLINE O owners(I idx, int, int) { return idx; }
     static SALTATION_INLINE T gather_owners(const double* base, O o) { return gather(base, o); }
@@ -85,10 +103,21 @@ struct Avx2Lanes {
                                    _mm256_set1_epi64x(-1));
     }
     static SALTATION_INLINE M gather_flags(const uint8_t* base, I k) {  // reads 3 bytes past base[k]
-        const __m128i bytes = _mm_and_si128(_mm_i32gather_epi32((const int*)base, k, 1), _mm_set1_epi32(0xFF));
+        const __m128i bytes = _mm_and_si128(gather_bytes(base, k), _mm_set1_epi32(0xFF));
         const __m256i f = _mm256_cvtepi32_epi64(bytes);
         return (M)_mm256_xor_si256(_mm256_cmpeq_epi64(f, _mm256_setzero_si256()),
                                    _mm256_set1_epi64x(-1));
+    }
+    // The 4 bytes from base[k] on, per lane.
+    static SALTATION_INLINE __m128i gather_bytes(const uint8_t* base, I k) {
+        if constexpr (kGatherInstructions) {
+            return _mm_i32gather_epi32((const int*)base, k, 1);
+        } else {
+            alignas(16) int32_t l[4], out[4];
+            _mm_store_si128((__m128i*)l, k);
+            for (int q = 0; q < 4; ++q) std::memcpy(&out[q], base + l[q], 4);
+            return _mm_load_si128((const __m128i*)out);
+        }
     }
     // 4 x 4 transpose: out[l] holds element l of a, b, c, d.
     static SALTATION_INLINE void transpose(const T& a, const T& b, const T& c, const T& d, __m256d (&out)[4]) {
@@ -127,6 +156,9 @@ struct Avx2Lanes {
 };
 }  // namespace
 
-extern const PairKernelFunctions pair_kernel_avx2 = PairKernelOf<Avx2Lanes>::functions;
+extern const PairKernelFunctions pair_kernel_avx2 = PairKernelOf<Avx2Lanes<true>>::functions;
+extern const PairKernelFunctions pair_kernel_avx2_loads = PairKernelOf<Avx2Lanes<false>>::functions;
+
+PartnerReadTimes time_partner_reads_avx2() { return time_partner_reads_of<Avx2Lanes<true>, Avx2Lanes<false>>(); }
 
 }  // namespace saltation

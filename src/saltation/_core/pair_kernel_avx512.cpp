@@ -4,9 +4,6 @@
 // nothing but this kernel, so no shared inline function is built with them.
 #include <immintrin.h>
 
-#include <algorithm>
-#include <chrono>
-
 #include "avx512_util.hpp"
 #include "pair_kernel_loop.hpp"
 
@@ -154,37 +151,6 @@ struct Avx512Lanes : Avx512MaskLanes {
 extern const PairKernelFunctions pair_kernel_avx512 = PairKernelOf<Avx512Lanes<true>>::functions;
 extern const PairKernelFunctions pair_kernel_avx512_loads = PairKernelOf<Avx512Lanes<false>>::functions;
 
-namespace {
-// Seconds for `rounds` rounds of 10 reads of 8 doubles (the partner reads of
-// one vector of entries) from an L1-resident table, the best of 5.
-template <bool kGatherInstructions>
-double partner_read_seconds(const double* table, const int32_t* lanes, int rounds) {
-    double best = 1e30;
-    for (int rep = 0; rep < 5; ++rep) {
-        const auto t0 = std::chrono::steady_clock::now();
-        v8d sum{};
-        for (int r = 0; r < rounds; ++r) {
-            __m256i idx = _mm256_load_si256((const __m256i*)(lanes + 8 * (r & 15)));
-            for (int f = 0; f < 10; ++f) sum += Avx512Lanes<kGatherInstructions>::gather(table + 64 * f, idx);
-        }
-        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        volatile double keep = sum[0];  // the reads are not optimized away
-        (void)keep;
-        best = std::min(best, s);
-    }
-    return best;
-}
-}  // namespace
-
-PartnerReadTimes time_partner_reads() {
-    alignas(64) static double table[1024];
-    alignas(32) static int32_t lanes[128];
-    for (int q = 0; q < 1024; ++q) table[q] = 1.0 / (q + 1);
-    for (int q = 0; q < 128; ++q) lanes[q] = (q * 389) % 384;  // 16 vectors of scattered indices
-    constexpr int kRounds = 2000;
-    const double g = partner_read_seconds<true>(table, lanes, kRounds);
-    const double l = partner_read_seconds<false>(table, lanes, kRounds);
-    return {g / kRounds * 1e9, l / kRounds * 1e9};
-}
+PartnerReadTimes time_partner_reads() { return time_partner_reads_of<Avx512Lanes<true>, Avx512Lanes<false>>(); }
 
 }  // namespace saltation
