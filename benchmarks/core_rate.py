@@ -168,6 +168,8 @@ def main():
     ap.add_argument("--bed", type=int, choices=(2644, 3000, 30000), default=2644,
                     help="2644: this script's bed; 3000, 30000: bench_dem's W1 beds (settled only)")
     a = ap.parse_args()
+    if a.kernels and not a.alternate:
+        ap.error("--kernels needs --alternate")
     rho = SCN.grains.density
     if a.bed != 2644:
         if a.state != "settled":
