@@ -105,20 +105,9 @@ NB_MODULE(_core, m) {
           "'' goes back to the one chosen at start-up.");
     m.def(
         "partner_read_times",
-        [](const std::string& isa) -> std::pair<double, double> {
-            const auto v = saltation::pair_kernel_variants();
-            const bool runs = std::find(v.begin(), v.end(), isa) != v.end();
-            saltation::PartnerReadTimes t{0.0, 0.0};
-#ifdef SALTATION_AVX512_KERNEL
-            if (runs && isa == "avx512") t = saltation::time_partner_reads();
-#endif
-#ifdef SALTATION_AVX2_KERNEL
-            if (runs && isa == "avx2") t = saltation::time_partner_reads_avx2();
-#endif
-            if (t.gather_ns <= 0.0)
-                throw std::invalid_argument("partner_read_times: isa must be avx512 or avx2 and run "
-                                            "on this CPU, not '" + isa + "'");
-            return {t.gather_ns, t.loads_ns};
+        [](const std::string& isa) {
+            const saltation::PartnerReadTimes t = saltation::partner_read_times(isa);
+            return std::make_pair(t.gather_ns, t.loads_ns);
         },
         "isa"_a = "avx512",
         "(gather_ns, loads_ns): ns to read one vector of entries' partner data (10 x 8 doubles "

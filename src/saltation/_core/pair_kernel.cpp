@@ -79,20 +79,28 @@ const Variant* find_variant(const std::string& name) {
     return nullptr;
 }
 
+// The start-up probe of an ISA with a gather and a loads form, or null.
+using PartnerReadProbe = PartnerReadTimes (*)();
+PartnerReadProbe probe_of(const std::string& isa) {
+#ifdef SALTATION_AVX512_KERNEL
+    if (isa == "avx512") return time_partner_reads;
+#endif
+#ifdef SALTATION_AVX2_KERNEL
+    if (isa == "avx2") return time_partner_reads_avx2;
+#endif
+    return nullptr;
+}
+
 // The widest variant this CPU runs; of an AVX-512 or AVX2 pair, the loads
 // form where it reads partner data at least 20 % faster than the gathers (a
 // margin over the probe's noise; elsewhere the kernel as it was measured in
 // sessions 1-12).
 const Variant* default_variant() {
     const Variant* v = find_variant("");
-    PartnerReadTimes t{0.0, 0.0};
-#ifdef SALTATION_AVX512_KERNEL
-    if (std::strcmp(v->name, "avx512") == 0) t = time_partner_reads();
-#endif
-#ifdef SALTATION_AVX2_KERNEL
-    if (std::strcmp(v->name, "avx2") == 0) t = time_partner_reads_avx2();
-#endif
-    if (t.loads_ns > 0.0 && t.loads_ns < 0.8 * t.gather_ns) v = find_variant(std::string(v->name) + "_loads");
+    if (const PartnerReadProbe probe = probe_of(v->name)) {
+        const PartnerReadTimes t = probe();
+        if (t.loads_ns < 0.8 * t.gather_ns) v = find_variant(std::string(v->name) + "_loads");
+    }
     return v;
 }
 
@@ -111,6 +119,14 @@ int64_t pair_overlaps(const PairKernelArgs& a, int64_t k0, int64_t k1, int32_t* 
 void pair_forces_listed(const PairKernelArgs& a, const int32_t* list, int64_t count, double* rows,
                         int first) {
     chosen->kernel->listed(a, list, count, rows, first);
+}
+
+PartnerReadTimes partner_read_times(const std::string& isa) {
+    const PartnerReadProbe probe = probe_of(isa);
+    if (!probe || !find_variant(isa))
+        throw std::invalid_argument("partner_read_times: isa must be avx512 or avx2 and run on this CPU, not '" +
+                                    isa + "'");
+    return probe();
 }
 
 std::vector<std::string> pair_kernel_variants() {

@@ -78,13 +78,17 @@ struct PairKernelFunctions {
 std::vector<std::string> pair_kernel_variants();  // those this CPU can run, widest first
 std::string pair_kernel_variant();
 void set_pair_kernel_variant(const std::string& name);  // std::invalid_argument if not runnable
-// ns for the reads of one vector of entries' partner data (10 x 8 doubles,
-// from L1) with gather instructions and with scalar loads; AVX-512 CPUs only.
+// ns to read one vector of entries' partner data (10 x 8 doubles for
+// "avx512", 10 x 4 for "avx2", from L1) with gather instructions and with
+// scalar loads: the start-up probe between an ISA's two forms.
+// std::invalid_argument unless isa is one of those two and runs here.
 struct PartnerReadTimes {
     double gather_ns, loads_ns;
 };
-PartnerReadTimes time_partner_reads();
-PartnerReadTimes time_partner_reads_avx2();  // the same for the AVX2 forms; AVX2 CPUs only
+PartnerReadTimes partner_read_times(const std::string& isa);
+// The probes themselves, one per ISA file; only where that ISA runs.
+PartnerReadTimes time_partner_reads();       // pair_kernel_avx512.cpp
+PartnerReadTimes time_partner_reads_avx2();  // pair_kernel_avx2.cpp
 // Whether those passes run 8 at a time: with an AVX-512 variant unless
 // switched off (for the test that compares them with the scalar ones).
 bool vector_grain_pass();

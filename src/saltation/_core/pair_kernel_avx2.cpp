@@ -15,6 +15,12 @@ typedef double v4d __attribute__((vector_size(32)));
 typedef long long v4l __attribute__((vector_size(32)));
 typedef unsigned long long v4u __attribute__((vector_size(32)));
 
+// The 4 lanes of an index vector, in memory, for loads and stores one lane at a time.
+struct Lanes4 {
+    alignas(16) int32_t k[4];
+    explicit SALTATION_INLINE Lanes4(__m128i v) { _mm_store_si128((__m128i*)k, v); }
+};
+
 // kGatherInstructions: read base[index] per lane with the gather instructions,
 // or with four scalar loads put together: the same values, so the same
 // results to the bit (pair_kernel_avx512.cpp has the why: gathers are slow
@@ -54,18 +60,16 @@ struct Avx2Lanes {
         if constexpr (kGatherInstructions) {
             return _mm_i32gather_epi32((const int*)base, k, 4);
         } else {
-            alignas(16) int32_t l[4];
-            _mm_store_si128((__m128i*)l, k);
-            return _mm_setr_epi32(base[l[0]], base[l[1]], base[l[2]], base[l[3]]);
+            const Lanes4 l(k);
+            return _mm_setr_epi32(base[l.k[0]], base[l.k[1]], base[l.k[2]], base[l.k[3]]);
         }
     }
     static SALTATION_INLINE T gather(const double* base, I idx) {
         if constexpr (kGatherInstructions) {
             return (T)_mm256_i32gather_pd(base, idx, 8);
         } else {
-            alignas(16) int32_t l[4];
-            _mm_store_si128((__m128i*)l, idx);
-            return (T)_mm256_setr_pd(base[l[0]], base[l[1]], base[l[2]], base[l[3]]);
+            const Lanes4 l(idx);
+            return (T)_mm256_setr_pd(base[l.k[0]], base[l.k[1]], base[l.k[2]], base[l.k[3]]);
         }
     }
     static SALTATION_INLINE O owners(I idx, int, int) { return idx; }
@@ -78,9 +82,8 @@ struct Avx2Lanes {
         _mm256_maskstore_pd(p, first64(count), (__m256d)v);
     }
     static SALTATION_INLINE void scatter(double* base, I k, int count, T v) {  // no AVX2 scatter
-        alignas(16) int32_t kk[4];
-        _mm_store_si128((__m128i*)kk, k);
-        for (int l = 0; l < count; ++l) base[kk[l]] = v[l];
+        const Lanes4 kk(k);
+        for (int l = 0; l < count; ++l) base[kk.k[l]] = v[l];
     }
     static SALTATION_INLINE void store_where(double* p, M where, int count, T v) {
         _mm256_maskstore_pd(p, _mm256_and_si256((__m256i)where, first64(count)), (__m256d)v);
@@ -113,9 +116,9 @@ struct Avx2Lanes {
         if constexpr (kGatherInstructions) {
             return _mm_i32gather_epi32((const int*)base, k, 1);
         } else {
-            alignas(16) int32_t l[4], out[4];
-            _mm_store_si128((__m128i*)l, k);
-            for (int q = 0; q < 4; ++q) std::memcpy(&out[q], base + l[q], 4);
+            const Lanes4 l(k);
+            alignas(16) int32_t out[4];
+            for (int q = 0; q < 4; ++q) std::memcpy(&out[q], base + l.k[q], 4);
             return _mm_load_si128((const __m128i*)out);
         }
     }
@@ -136,19 +139,17 @@ struct Avx2Lanes {
         __m256d lo[4], hi[4];
         transpose(v[0], v[1], v[2], v[3], lo);
         transpose(v[4], v[5], v[6], v[7], hi);
-        alignas(16) int32_t ii[4], jj[4];
-        _mm_store_si128((__m128i*)ii, i);
-        _mm_store_si128((__m128i*)jj, j);
+        const Lanes4 ii(i), jj(j);
         // Newton III on the partner: -F, the same n x F_t and count, no ground share.
         const __m256d flip = _mm256_setr_pd(-0.0, -0.0, -0.0, 0.0);
         const __m256d keep = _mm256_castsi256_pd(_mm256_setr_epi64x(-1, -1, -1, 0));
 #pragma GCC unroll 4
         for (int l = 0; l < 4; ++l) {
             if (l >= count) break;
-            double* ri = rows + (size_t)kRowWidth * (ii[l] - first);
+            double* ri = rows + (size_t)kRowWidth * (ii.k[l] - first);
             _mm256_store_pd(ri, _mm256_add_pd(_mm256_load_pd(ri), lo[l]));
             _mm256_store_pd(ri + 4, _mm256_add_pd(_mm256_load_pd(ri + 4), hi[l]));
-            double* rj = rows + (size_t)kRowWidth * (jj[l] - first);
+            double* rj = rows + (size_t)kRowWidth * (jj.k[l] - first);
             _mm256_store_pd(rj, _mm256_add_pd(_mm256_load_pd(rj), _mm256_xor_pd(lo[l], flip)));
             _mm256_store_pd(rj + 4, _mm256_add_pd(_mm256_load_pd(rj + 4), _mm256_and_pd(hi[l], keep)));
         }

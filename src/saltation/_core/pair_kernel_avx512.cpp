@@ -130,17 +130,15 @@ struct Avx512Lanes : Avx512MaskLanes {
     static SALTATION_INLINE void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count, int first) {
         __m512d row[8];
         transpose8x8(reinterpret_cast<const __m512d(&)[8]>(v), row);
-        alignas(32) int32_t ii[8], jj[8];
-        _mm256_store_si256((__m256i*)ii, i);
-        _mm256_store_si256((__m256i*)jj, j);
+        const Lanes32 ii(i), jj(j);
         // Newton III on the partner: -F, the same n x F_t and count, no ground share.
         const __m512d flip = _mm512_set_pd(0.0, 0.0, 0.0, 0.0, 0.0, -0.0, -0.0, -0.0);
 #pragma GCC unroll 8
         for (int l = 0; l < 8; ++l) {
             if (l >= count) break;
-            double* ri = rows + (size_t)kRowWidth * (ii[l] - first);
+            double* ri = rows + (size_t)kRowWidth * (ii.k[l] - first);
             _mm512_store_pd(ri, _mm512_add_pd(_mm512_load_pd(ri), row[l]));
-            double* rj = rows + (size_t)kRowWidth * (jj[l] - first);
+            double* rj = rows + (size_t)kRowWidth * (jj.k[l] - first);
             const __m512d mirror = _mm512_maskz_xor_pd(0x7F, row[l], flip);
             _mm512_store_pd(rj, _mm512_add_pd(_mm512_load_pd(rj), mirror));
         }
