@@ -13,7 +13,6 @@ namespace saltation {
 namespace {
 typedef double v4d __attribute__((vector_size(32)));
 typedef long long v4l __attribute__((vector_size(32)));
-typedef unsigned long long v4u __attribute__((vector_size(32)));
 
 // The 4 lanes of an index vector, in memory, for loads and stores one lane at a time.
 struct Lanes4 {
@@ -40,13 +39,10 @@ struct Avx2Lanes {
     static SALTATION_INLINE M lt(T a, T b) { return a < b; }
     static SALTATION_INLINE M gt(T a, T b) { return a > b; }
     static SALTATION_INLINE M ge(T a, T b) { return a >= b; }
-    // The bit-level seed and four Newton steps of the scalar rsqrt (contact.hpp), per lane.
-    static SALTATION_INLINE T rsqrt(T a) {
-        T y = (T)(0x5FE6EB50C7B537A9ULL - ((v4u)a >> 1));
-        const T h = 0.5 * a;
-        for (int step = 0; step < 4; ++step) y *= 1.5 - h * y * y;
-        return y;
-    }
+    // 1 / sqrt(a) by the divider, which runs beside the multiply-add pipes:
+    // the scalar rsqrt's four Newton steps (contact.hpp) cost those pipes
+    // 12 operations per call (item 21).
+    static SALTATION_INLINE T rsqrt(T a) { return (T)_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_sqrt_pd((__m256d)a)); }
     static SALTATION_INLINE __m128i first32(int count) {
         return _mm_cmpgt_epi32(_mm_set1_epi32(count), _mm_setr_epi32(0, 1, 2, 3));
     }
@@ -75,11 +71,15 @@ struct Avx2Lanes {
     static SALTATION_INLINE O owners(I idx, int, int) { return idx; }
     static SALTATION_INLINE T gather_owners(const double* base, O o) { return gather(base, o); }
     static SALTATION_INLINE I index_of(O o) { return o; }
+    // Masked moves only for the last, partial vector of a range: a masked
+    // store is microcoded on AMD's Zen (docs/benchmarks/README.md, item 21).
     static SALTATION_INLINE T load(const double* p, int count) {
+        if (count == W) return (T)_mm256_loadu_pd(p);
         return (T)_mm256_maskload_pd(p, first64(count));
     }
     static SALTATION_INLINE void store(double* p, int count, T v) {
-        _mm256_maskstore_pd(p, first64(count), (__m256d)v);
+        if (count == W) _mm256_storeu_pd(p, (__m256d)v);
+        else _mm256_maskstore_pd(p, first64(count), (__m256d)v);
     }
     static SALTATION_INLINE void scatter(double* base, I k, int count, T v) {  // no AVX2 scatter
         const Lanes4 kk(k);
