@@ -50,6 +50,7 @@ struct Avx2Lanes {
         return _mm256_cmpgt_epi64(_mm256_set1_epi64x(count), _mm256_setr_epi64x(0, 1, 2, 3));
     }
     static SALTATION_INLINE I load_index(const int32_t* p, int count) {
+        if (count == W) return _mm_loadu_si128((const __m128i*)p);
         return _mm_maskload_epi32(p, first32(count));  // lanes past count read grain 0
     }
     static SALTATION_INLINE I gather_index(const int32_t* base, I k) {
@@ -98,9 +99,12 @@ struct Avx2Lanes {
             if (m >> l & 1) out[kept++] = (int32_t)(k + l);
         return kept;
     }
-    static SALTATION_INLINE M load_flags(const uint8_t* p, int count) {
-        uint32_t bytes = 0;
-        std::memcpy(&bytes, p, count);
+    // Reads 4 bytes, past count into the padding (PairKernelArgs::to_frozen):
+    // lanes past count are never stored, and a copy of count bytes only
+    // stalls the wider read that follows it (item 21).
+    static SALTATION_INLINE M load_flags(const uint8_t* p, int) {
+        uint32_t bytes;
+        std::memcpy(&bytes, p, 4);
         const __m256i f = _mm256_cvtepu8_epi64(_mm_cvtsi32_si128((int)bytes));
         return (M)_mm256_xor_si256(_mm256_cmpeq_epi64(f, _mm256_setzero_si256()),
                                    _mm256_set1_epi64x(-1));
