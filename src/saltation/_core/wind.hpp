@@ -57,7 +57,11 @@ SALTATION_INLINE double cbrt_nonneg(double x) {
     uint64_t b;
     std::memcpy(&b, &x, sizeof b);
     uint64_t third = (b >> 2) + (b >> 4);
-    for (int s = 4; s <= 32; s *= 2) third += third >> s;
+    // Written out: as a loop, GCC 12 vectorises neither it nor drag_factors' loop over grains.
+    third += third >> 4;
+    third += third >> 8;
+    third += third >> 16;
+    third += third >> 32;
     b = 0x553EF0FF289DD796ULL - third;
     double r;
     std::memcpy(&r, &b, sizeof r);
