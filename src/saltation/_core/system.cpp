@@ -255,37 +255,46 @@ double System::drift_range(int lo, int hi, bool exact) {
     double* x = pos.data();
     double* y = x + n;
     double* z = y + n;
+    const double* vx = vel.data();
+    const double* vy = vx + n;
     double* vz = vel.data() + 2 * (size_t)n;
     const double lx = params.lx, ly = params.ly, lz = params.lz;
+    const bool top_wall = params.top_wall;
     // exact: the largest excess d^2 - h^2 of a grain's squared displacement
     // since the last list build over its squared half skin (the list is
     // rebuilt if > 0); otherwise the largest squared speed, or infinity if
     // the top wall reflected a grain.
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
+    const double* ref = neighbors.ref_pos.data();
+    const double* half_skin = neighbors.half_skin.data();
     double m = have_ref || !exact ? 0.0 : INFINITY;
+    // The new position in locals, stored once: the stores through x, y, z
+    // would otherwise be read back for each test (item 21).
     for (int i = lo; i < hi; ++i) {
         if (frozen[i]) continue;
-        x[i] += dt * vel[i];
-        y[i] += dt * vel[n + i];
-        z[i] += dt * vz[i];
+        double xi = x[i] + dt * vx[i], yi = y[i] + dt * vy[i], zi = z[i] + dt * vz[i];
         // periodic x and y
-        if (x[i] >= lx) {
-            x[i] -= lx;
+        if (xi >= lx) {
+            xi -= lx;
             ++image_x[i];
-        } else if (x[i] < 0.0) {
-            x[i] += lx;
+        } else if (xi < 0.0) {
+            xi += lx;
             --image_x[i];
         }
-        if (y[i] >= ly) y[i] -= ly;
-        else if (y[i] < 0.0) y[i] += ly;
+        if (yi >= ly) yi -= ly;
+        else if (yi < 0.0) yi += ly;
         // specular top wall (DESIGN §2.3)
-        if (params.top_wall && z[i] + radius[i] > lz && vz[i] > 0.0) {
-            z[i] = 2.0 * (lz - radius[i]) - z[i];
+        if (top_wall && zi + radius[i] > lz && vz[i] > 0.0) {
+            zi = 2.0 * (lz - radius[i]) - zi;
             vz[i] = -vz[i];
             if (!exact) m = INFINITY;
         }
-        if (!exact) m = std::max(m, vel[i] * vel[i] + vel[n + i] * vel[n + i] + vz[i] * vz[i]);
-        else if (have_ref) m = std::max(m, excess(i));
+        x[i] = xi;
+        y[i] = yi;
+        z[i] = zi;
+        if (!exact) m = std::max(m, vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
+        else if (have_ref)
+            m = std::max(m, excess_of(xi - ref[i], yi - ref[n + i], zi - ref[2 * (size_t)n + i], half_skin[i]));
     }
     return m;
 }
@@ -348,11 +357,7 @@ double System::excess(int i) const {
     const double* x = pos.data();
     const double* ref = neighbors.ref_pos.data();
     const size_t n2 = 2 * (size_t)n;
-    const double dx = min_image(x[i] - ref[i], params.lx);
-    const double dy = min_image(x[n + i] - ref[n + i], params.ly);
-    const double dz = x[n2 + i] - ref[n2 + i];
-    const double h = neighbors.half_skin[i];
-    return dx * dx + dy * dy + dz * dz - h * h;
+    return excess_of(x[i] - ref[i], x[n + i] - ref[n + i], x[n2 + i] - ref[n2 + i], neighbors.half_skin[i]);
 }
 
 double System::largest_excess() const {

@@ -145,6 +145,12 @@ private:
     // Excess (m^2) of grain i: its squared displacement since the last list
     // build less its squared half skin; the largest over mobile grains.
     double excess(int i) const;
+    // The same of a displacement d (m) and half skin h (m): |d|^2 - h^2, d min-imaged in x and y.
+    double excess_of(double dx, double dy, double dz, double h) const {
+        dx = min_image(dx, params.lx);
+        dy = min_image(dy, params.ly);
+        return dx * dx + dy * dy + dz * dz - h * h;
+    }
     double largest_excess() const;
     void ensure_neighbors();
     void rebuild_if_moved(double excess);  // rebuild the list if excess > 0
