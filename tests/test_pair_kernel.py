@@ -42,7 +42,8 @@ def test_variants_agree_with_the_scalar_kernel():
     for variant in _core.pair_kernels():
         got = packing_run(variant)
         # Observed differences: 4e-15 of the largest force, 1e-14 after 30
-        # steps (FMA contraction and the AVX-512 rsqrt round differently).
+        # steps (FMA contraction, the AVX-512 rsqrt and the AVX2 kernel's
+        # 1/sqrt by division round differently).
         for a, b in zip(ref[:3], got[:3]):
             assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
         np.testing.assert_array_equal(ref[3], got[3])

@@ -32,7 +32,9 @@ namespace saltation {
 // 1/sqrt(x) for a positive normal double, to within 2 ulp: the bit-level
 // seed refined by four Newton steps (largest relative error measured over
 // 1e-30..1e20: 3.4e-2, 1.8e-3, 4.6e-6, 3.2e-11, 4.4e-16). Unlike 1/std::sqrt
-// it needs no divider, so a vector of lanes costs a few multiply-adds.
+// it needs no divider, so a vector of lanes costs a few multiply-adds (the
+// AVX2 kernel divides all the same: on AMD's Zen its multiply-add pipes are
+// the scarcer, docs/benchmarks/README.md item 21).
 SALTATION_INLINE double rsqrt(double x) {
     uint64_t bits;
     std::memcpy(&bits, &x, sizeof bits);
