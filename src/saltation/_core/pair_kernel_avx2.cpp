@@ -126,16 +126,17 @@ struct Avx2Lanes {
             return _mm_load_si128((const __m128i*)out);
         }
     }
-    // 4 x 4 transpose: out[l] holds element l of a, b, c, d.
+    // 4 x 4 transpose: out[l] holds element l of a, b, c, d. The halves are
+    // moved by inserts, not vperm2f128, which is 8 micro-ops on Zen 1 (item 21).
     static SALTATION_INLINE void transpose(const T& a, const T& b, const T& c, const T& d, __m256d (&out)[4]) {
         const __m256d t0 = _mm256_unpacklo_pd((__m256d)a, (__m256d)b);  // a0 b0 a2 b2
         const __m256d t1 = _mm256_unpackhi_pd((__m256d)a, (__m256d)b);  // a1 b1 a3 b3
         const __m256d t2 = _mm256_unpacklo_pd((__m256d)c, (__m256d)d);
         const __m256d t3 = _mm256_unpackhi_pd((__m256d)c, (__m256d)d);
-        out[0] = _mm256_permute2f128_pd(t0, t2, 0x20);
-        out[1] = _mm256_permute2f128_pd(t1, t3, 0x20);
-        out[2] = _mm256_permute2f128_pd(t0, t2, 0x31);
-        out[3] = _mm256_permute2f128_pd(t1, t3, 0x31);
+        out[0] = _mm256_insertf128_pd(t0, _mm256_castpd256_pd128(t2), 1);
+        out[1] = _mm256_insertf128_pd(t1, _mm256_castpd256_pd128(t3), 1);
+        out[2] = _mm256_insertf128_pd(t2, _mm256_extractf128_pd(t0, 1), 0);
+        out[3] = _mm256_insertf128_pd(t3, _mm256_extractf128_pd(t1, 1), 0);
     }
     // Each lane's row (two halves of 4 slots) to its owner's, the mirrored
     // row to its partner's.
