@@ -111,9 +111,25 @@ struct ContactForceT {
 };
 using ContactForce = ContactForceT<double>;
 
+// The scale s of the history's rotation into the tangent plane (below):
+// s = |xi| / |p|, p = xi - (xi.n) n, computed as |xi|^2 / sqrt(|xi|^2 |p|^2);
+// 0 for a history parallel to the normal (|p| = 0), or none, which leaves
+// no tangential part.
+template <class L>
+SALTATION_INLINE typename L::T rotation_scale(const Vec3T<typename L::T>& n, const Vec3T<typename L::T>& xi0) {
+    using T = typename L::T;
+    const T zero = L::splat(0.0);
+    const T xin = dot(xi0, n);
+    const Vec3T<T> p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
+    const T xi2 = dot(xi0, xi0), pp = dot(p, p);
+    return L::select(L::gt(pp, zero), xi2 * L::rsqrt(xi2 * pp), zero);
+}
+
 // n: unit normal from j to i; overlap > 0 (m); vr = v_i - v_j (m/s);
 // wr = R_i w_i + R_j w_j (m/s, vector);
-// xi: tangential displacement history (m) before this evaluation.
+// xi: tangential displacement history (m) before this evaluation;
+// s: rotation_scale(n, xi0), which a vector kernel may compute its own way
+// (pair_kernel_loop.hpp).
 //
 // Written without branches (every condition is a select), so that one
 // evaluation can run on a vector of contacts (pair_kernel_avx512.cpp); the
@@ -122,7 +138,7 @@ template <class L>
 SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
     const Vec3T<typename L::T>& n, typename L::T overlap, const Vec3T<typename L::T>& vr,
     const Vec3T<typename L::T>& wr, double kn, double kt, double mu,
-    const DampingT<typename L::T>& c, double dt, const Vec3T<typename L::T>& xi0) {
+    const DampingT<typename L::T>& c, double dt, const Vec3T<typename L::T>& xi0, typename L::T s) {
     using T = typename L::T;
     const T zero = L::splat(0.0), one = L::splat(1.0);
     // SI Eq. 3: normal spring-dashpot on the normal relative velocity.
@@ -136,12 +152,9 @@ SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
 
     // Keep the stored displacement in the current tangent plane: remove its
     // normal part p = xi - (xi.n) n and restore its magnitude (a rotation,
-    // DESIGN §2.2): xi <- p |xi| / |p| = p |xi|^2 / sqrt(|xi|^2 |p|^2). A history
-    // parallel to the normal (|p| = 0), or none, leaves no tangential part.
+    // DESIGN §2.2): xi <- p s with s = |xi| / |p| (rotation_scale).
     const T xin = dot(xi0, n);
     const Vec3T<T> p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
-    const T xi2 = dot(xi0, xi0), pp = dot(p, p);
-    const T s = L::select(L::gt(pp, zero), xi2 * L::rsqrt(xi2 * pp), zero);
     const Vec3T<T> xi{p.x * s + vt.x * dt, p.y * s + vt.y * dt, p.z * s + vt.z * dt};
 
     // SI Eq. 4 (LAMMPS form): F_t = -k_t xi - c_t v_t, capped at mu |F_n|.
@@ -167,7 +180,8 @@ SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
 SALTATION_INLINE ContactForce contact_force(const Vec3& n, double overlap, const Vec3& vr,
                                             const Vec3& wr, double kn, double kt, double mu,
                                             const Damping& c, double dt, const Vec3& xi0) {
-    return contact_force_lanes<ScalarLanes>(n, overlap, vr, wr, kn, kt, mu, c, dt, xi0);
+    return contact_force_lanes<ScalarLanes>(n, overlap, vr, wr, kn, kt, mu, c, dt, xi0,
+                                            rotation_scale<ScalarLanes>(n, xi0));
 }
 
 }  // namespace saltation

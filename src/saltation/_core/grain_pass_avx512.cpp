@@ -44,10 +44,11 @@ SALTATION_INLINE ContactForceT<v8d> floor_contacts(const GrainPassArgs& a, int i
     const v8d r = (v8d)_mm512_maskz_mov_pd(touching, ri), m = (v8d)_mm512_maskz_mov_pd(touching, mi);
     const DampingT<v8d> damp = a.damping.of<FloorLanes>(m);
     const auto lane = [&](__m512d x) { return (v8d)_mm512_maskz_mov_pd(touching, x); };
+    const Vec3T<v8d> up{zero, zero, one}, xi_before{xi0[0], xi0[1], xi0[2]};
     const ContactForceT<v8d> cf = contact_force_lanes<FloorLanes>(
-        {zero, zero, one}, lane(overlap), {lane(v[0]), lane(v[1]), lane(v[2])},
+        up, lane(overlap), {lane(v[0]), lane(v[1]), lane(v[2])},
         {r * lane(w[0]), r * lane(w[1]), r * lane(w[2])}, a.kn, a.kt, a.mu, damp,
-        a.floor_dt, {xi0[0], xi0[1], xi0[2]});
+        a.floor_dt, xi_before, rotation_scale<FloorLanes>(up, xi_before));
     if (a.update_history) {
         const v8d xi[3] = {cf.xi.x, cf.xi.y, cf.xi.z};
         for (int c = 0; c < 3; ++c)

@@ -18,6 +18,7 @@ namespace {
 // One entry per iteration (any CPU).
 struct ScalarRowLanes : ScalarLanes {
     static constexpr int W = 1;
+    static constexpr bool kOneDivision = false;  // pair_rows
     using I = int32_t;
     using O = I;
     static I load_index(const int32_t* p, int) { return *p; }

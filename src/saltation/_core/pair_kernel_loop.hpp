@@ -18,6 +18,10 @@
 //                                                   l < count kept, returns how many
 //   int count_true(M c, int count)                  the lanes l < count where c holds
 //   void add_rows(double* rows, I i, I j, const T (&v)[kRowWidth], int count, int first)
+//   bool kOneDivision                               1/r and the history's
+//                                                   rotation_scale by L::sqrt
+//                                                   and one division (pair_rows),
+//                                                   not two L::rsqrt
 // where add_rows adds v to row i and its Newton III mirror to row j (rows
 // starts at grain `first`), lane by lane in entry order. Lanes past `count`
 // (the end of the range) are never stored.
@@ -110,18 +114,36 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
         };
         const auto gi = [&](const double* base) { return L::gather_owners(base, own); };
         const Separation<L> s = separation<L>(a, gi, j);
-        const T rinv = L::rsqrt(s.r2);
+        const Vec3T<T> xi0{load(a.history_in), load(a.history_in + e), load(a.history_in + 2 * e)};
+        T rinv, scale;  // 1/r and rotation_scale
+        if constexpr (L::kOneDivision) {
+            // Both from one division, not two 1/sqrt that wait on each other
+            // (the second needs n): with the separation d (|d|^2 = r2) and
+            // X = |xi|^2 (|xi|^2 r2 - (xi.d)^2) = |xi|^2 |p|^2 r2,
+            // 1/r = sqrt(X) / (r sqrt(X)) and s = |xi|^2 r2 / (r sqrt(X))
+            // (docs/benchmarks/README.md, item 22).
+            const T xd = xi0.x * s.dx + xi0.y * s.dy + xi0.z * s.dz;
+            const T xi2 = dot(xi0, xi0);
+            const T big_x = xi2 * (xi2 * s.r2 - xd * xd);
+            const typename L::M turns = L::gt(big_x, zero);
+            const T root_x = L::select(turns, L::sqrt(big_x), one);
+            const T inv = one / (L::sqrt(s.r2) * root_x);
+            rinv = root_x * inv;
+            scale = L::select(turns, xi2 * s.r2 * inv, zero);
+        } else {
+            rinv = L::rsqrt(s.r2);
+        }
         const T r = s.r2 * rinv;
         const Vec3T<T> nrm{s.dx * rinv, s.dy * rinv, s.dz * rinv};
+        if constexpr (!L::kOneDivision) scale = rotation_scale<L>(nrm, xi0);
         const Vec3T<T> vr{gi(a.vx) - L::gather(a.vx, j), gi(a.vy) - L::gather(a.vy, j),
                           gi(a.vz) - L::gather(a.vz, j)};
         const Vec3T<T> wr{s.ri * gi(a.wx) + s.rj * L::gather(a.wx, j),
                           s.ri * gi(a.wy) + s.rj * L::gather(a.wy, j),
                           s.ri * gi(a.wz) + s.rj * L::gather(a.wz, j)};
         const T c = load(a.pair_coef);
-        const Vec3T<T> xi0{load(a.history_in), load(a.history_in + e), load(a.history_in + 2 * e)};
         const ContactForceT<T> cf = contact_force_lanes<L>(
-            nrm, s.rsum - r, vr, wr, a.kn, a.kt, a.mu, {a.cn_scale * c, a.ct_scale * c}, a.dt, xi0);
+            nrm, s.rsum - r, vr, wr, a.kn, a.kt, a.mu, {a.cn_scale * c, a.ct_scale * c}, a.dt, xi0, scale);
         // A pair that does not overlap exerts nothing and forgets its history.
         const typename L::M touch = s.touch;
         overlapping += L::count_true(touch, count);
