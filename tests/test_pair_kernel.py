@@ -43,7 +43,8 @@ def test_variants_agree_with_the_scalar_kernel():
         got = packing_run(variant)
         # Observed differences: 4e-15 of the largest force, 1e-14 after 30
         # steps (FMA contraction, the AVX-512 rsqrt and the AVX2 kernel's
-        # 1/sqrt by division round differently).
+        # 1/r and history rotation from square roots and one division round
+        # differently; AVX2 measured 4e-16 and 5e-15).
         for a, b in zip(ref[:3], got[:3]):
             assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
         np.testing.assert_array_equal(ref[3], got[3])

@@ -40,10 +40,10 @@ struct Avx2Lanes {
     static SALTATION_INLINE M lt(T a, T b) { return a < b; }
     static SALTATION_INLINE M gt(T a, T b) { return a > b; }
     static SALTATION_INLINE M ge(T a, T b) { return a >= b; }
+    static SALTATION_INLINE T sqrt(T a) { return (T)_mm256_sqrt_pd((__m256d)a); }
     // 1 / sqrt(a) by the divider, which runs beside the multiply-add pipes:
     // the scalar rsqrt's four Newton steps (contact.hpp) cost those pipes
     // 12 operations per call (item 21).
-    static SALTATION_INLINE T sqrt(T a) { return (T)_mm256_sqrt_pd((__m256d)a); }
     static SALTATION_INLINE T rsqrt(T a) { return (T)_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_sqrt_pd((__m256d)a)); }
     static SALTATION_INLINE __m128i first32(int count) {
         return _mm_cmpgt_epi32(_mm_set1_epi32(count), _mm_setr_epi32(0, 1, 2, 3));
