@@ -122,7 +122,7 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
             // X = |xi|^2 (|xi|^2 r2 - (xi.d)^2) = |xi|^2 |p|^2 r2,
             // 1/r = sqrt(X) / (r sqrt(X)) and s = |xi|^2 r2 / (r sqrt(X))
             // (docs/benchmarks/README.md, item 22).
-            const T xd = xi0.x * s.dx + xi0.y * s.dy + xi0.z * s.dz;
+            const T xd = dot(xi0, Vec3T<T>{s.dx, s.dy, s.dz});
             const T xi2 = dot(xi0, xi0);
             const T big_x = xi2 * (xi2 * s.r2 - xd * xd);
             const typename L::M turns = L::gt(big_x, zero);
