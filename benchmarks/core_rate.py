@@ -80,6 +80,13 @@ def wind_params():
     return p
 
 
+def settled_state() -> dict:
+    """The 2 644-grain bed at rest (poured once and cached by bed_for): positions and radii."""
+    bed = bed_for(SCN)
+    n = len(bed.radii)
+    return {"pos": bed.state["pos"].reshape(3, n).T, "radii": bed.radii}
+
+
 def cached_saltating_state() -> dict:
     if not SALTATING.exists():
         _core.set_num_threads(2)
@@ -176,9 +183,7 @@ def main():
             ap.error("--bed 3000 and 30000 are settled beds: use --state settled")
         params, st, rho = bench_bed(a.bed)
     elif a.state == "settled":
-        bed = bed_for(SCN)
-        n = len(bed.radii)
-        st = {"pos": bed.state["pos"].reshape(3, n).T, "radii": bed.radii}
+        st = settled_state()
         params = system_params(SCN)
     else:
         st = cached_saltating_state()

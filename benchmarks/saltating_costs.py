@@ -17,9 +17,8 @@ import argparse
 import statistics
 import time
 
-from core_rate import SCN, cached_saltating_state, wind_params
+from core_rate import SCN, cached_saltating_state, settled_state, wind_params
 from saltation import _core
-from saltation.bed import bed_for
 from saltation.engine import system_params
 from states import system_from_state
 
@@ -32,9 +31,7 @@ def main():
     a = ap.parse_args()
     _core.set_num_threads(a.threads)
     rho = SCN.grains.density
-    bed = bed_for(SCN)
-    n = len(bed.radii)
-    at_rest = {"pos": bed.state["pos"].reshape(3, n).T, "radii": bed.radii}
+    at_rest = settled_state()
     saltating = cached_saltating_state()
     rows = {}
     for name, state, wind, feedback in (("bed at rest", at_rest, False, False),
