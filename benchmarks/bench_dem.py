@@ -27,14 +27,18 @@ then 2 000 steps to relax the seams).
   contacts only": the same saltating state with the wind off, so that the
   W2 rows over it are the cost of the wind coupling alone.
 
-Each saltation row is the best of 3 repeats of --steps steps, timed in
-rounds that take every row in turn once all of them are set up (this
-shared machine's speed drifts by up to 50 % over minutes, and rows timed
-one after another inherited that drift); LAMMPS runs once per row.
-Prints a Markdown table and writes it with machine details to --out.
+Each row is the best of 3 repeats of --steps steps, timed in rounds that
+take every row in turn once all of them are set up (this shared machine's
+speed drifts by up to 50 % over minutes, and rows timed one after another
+inherited that drift): in each round every saltation row, then LAMMPS's W1
+runs, so that a LAMMPS / saltation ratio compares times taken minutes
+apart at most. LAMMPS's W2 runs, 13-16 times slower than saltation's, run
+in the first round only. Prints a Markdown table, with the W1 ratio of each
+round under it, and writes it with machine details to --out.
 """
 
 import argparse
+import dataclasses
 import math
 import os
 import platform
@@ -80,35 +84,49 @@ def skins(s) -> tuple[float, float]:
     return 2 * float(np.median(h)), 2 * float(h.max())
 
 
-def time_rows(systems, steps, rounds=3):
-    """Seconds per particle-step of each (System, threads) in `systems`, the
-    best of `rounds`. Each round times every row once, in turn, so that the
-    machine's drift over the run (up to 50 % here) falls on all rows alike
-    and the ratios between rows (W2 / W1, 2 threads / 1, 30 000 / 3 000
-    grains) compare times taken minutes apart at most."""
+@dataclasses.dataclass
+class LammpsRun:
+    """One LAMMPS peer of a row: its inputs, and its s/particle-step per round."""
+    skin: float  # m
+    data: Path
+    pfile: Path
+    ranks: int
+    every_round: bool  # else the first round only
+    times: list = dataclasses.field(default_factory=list)
+
+    def time(self, python: str, steps: int) -> None:
+        r = lammps_peer.run(self.data, self.pfile, steps, self.data.with_suffix(f".{self.pfile.stem}.out.npz"),
+                            ranks=self.ranks, python=python)
+        self.times.append(float(r["wall"]) / int(r["steps"]) / int(r["natoms"]))
+
+
+def time_rows(systems, steps, rounds=3, peers=(), python=None):
+    """Seconds per particle-step of each (System, threads) in `systems` per
+    round. Each round times every row once, in turn, then each LAMMPS run
+    of `peers` (LammpsRun, with `python`) due in it, so that the machine's
+    drift over the run (up to 50 % here) falls on all rows alike and the
+    ratios between rows (W2 / W1, 2 threads / 1, 30 000 / 3 000 grains,
+    LAMMPS / saltation) compare times taken minutes apart at most."""
     for s, threads in systems:
         _core.set_num_threads(threads)
         s.advance(200)
-    best = [math.inf] * len(systems)
-    for _ in range(rounds):
+    times = [[] for _ in systems]
+    for r in range(rounds):
         for k, (s, threads) in enumerate(systems):
             _core.set_num_threads(threads)
             t = time.perf_counter()
             s.advance(steps)
-            best[k] = min(best[k], (time.perf_counter() - t) / steps / s.n)
-    return best
+            times[k].append((time.perf_counter() - t) / steps / s.n)
+        for peer in peers:
+            if r == 0 or peer.every_round:
+                peer.time(python, steps)
+    return times
 
 
 def lammps_params(scn: Scenario, dt: float, skin: float, drag: dict | None = None) -> dict:
     c = with_lammps_damping(scn).contact
     return {"dt": dt, "kn": c.kn, "kt": c.kt, "mu": c.mu, "gamma_n": c.gamma_n,
             "gamma_t": c.gamma_t, "skin": skin, "floor": True, "drag": drag}
-
-
-def time_lammps(python, ranks, data, pfile, steps):
-    r = lammps_peer.run(data, pfile, steps, data.with_suffix(f".{pfile.stem}.out.npz"),
-                        ranks=ranks, python=python)
-    return float(r["wall"]) / int(r["steps"]) / int(r["natoms"])
 
 
 def small_saltating_state(bed, dt: float, seconds: float) -> dict:
@@ -209,25 +227,36 @@ def main():
                     peer_skins = [LAMMPS_SKIN_DM * sc.d_m] + ([skins(s)[0]] if not wind else [])
                     for k, sk in enumerate(peer_skins):
                         data, pfile = lammps_peer.write_inputs(
-                            tmp, f"{label}-{name[:2]}-{k}", st["pos"], st["radii"], rho,
+                            tmp, f"{label}-{name[:2]}-{threads}-{k}", st["pos"], st["radii"], rho,
                             sc.lengths(), lammps_params(sc, dt, sk, drag), velocities=st["vel"])
-                        peers.append((sk, time_lammps(a.lammps_python, threads, data, pfile, a.steps)))
+                        peers.append(LammpsRun(sk, data, pfile, threads, every_round=not wind))
                 rows.append((label, s.n, name, threads, peers))
-                print(rows[-1], flush=True)
+                print(rows[-1][:4], flush=True)
+    times = time_rows(systems, a.steps, peers=[p for r in rows for p in r[4]], python=a.lammps_python)
     # memory and skins as the timed steps left them
-    rows = [r[:4] + (t, s.memory_bytes / s.n, skins(s), r[4])
-            for r, t, (s, _) in zip(rows, time_rows(systems, a.steps), systems)]
+    rows = [r[:4] + (min(t), s.memory_bytes / s.n, skins(s), r[4], t)
+            for r, t, (s, _) in zip(rows, times, systems)]
 
     d_m = SMALL.d_m
     lines = ["| grains | work | threads (ranks) | saltation s/particle-step | steps/s | core B/grain "
              "| saltation skin, median / largest (d_m) | LAMMPS s/particle-step (skin d_m) "
              "| LAMMPS / saltation |",
              "|---|---|---|---|---|---|---|---|---|"]
-    for label, n_g, name, th, ours, mem, skin, peers in rows:
-        pe = "; ".join(f"{t:.3g} ({sk / d_m:.2g})" for sk, t in peers) or "–"
-        ra = "; ".join(f"{t / ours:.2f}" for _, t in peers) or "–"
+    per_round = []  # the W1 ratios of each round
+    for label, n_g, name, th, ours, mem, skin, peers, rounds in rows:
+        pe = "; ".join(f"{min(p.times):.3g} ({p.skin / d_m:.2g})" for p in peers) or "–"
+        ra = "; ".join(f"{min(p.times) / ours:.2f}" for p in peers) or "–"
         lines.append(f"| {label} ({n_g}) | {name} | {th} | {ours:.3g} | {1 / (ours * n_g):.0f} | {mem:.0f} "
                      f"| {skin[0] / d_m:.2g} / {skin[1] / d_m:.2g} | {pe} | {ra} |")
+        for p in peers:
+            if p.every_round:
+                per_round.append(f"{label}, {th} thread(s), LAMMPS skin {p.skin / d_m:.2g} d_m: "
+                                 + ", ".join(f"{lt / st:.2f}" for lt, st in zip(p.times, rounds)))
+    if per_round:
+        lines.append("")
+        lines.append("W1 lammps-damping, LAMMPS / saltation in each round (each pair timed minutes apart at most):")
+        lines.append("")
+        lines.extend(f"- {line}" for line in per_round)
     paper_steps = 15.0 / dt
     best = min(o for lab, _, nm, th, o, *_ in rows if lab == "30000" and nm == "W2 feedback")
     lines.append("")
