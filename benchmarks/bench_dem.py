@@ -29,12 +29,13 @@ then 2 000 steps to relax the seams).
 
 Each row is the best of 3 repeats of --steps steps, timed in rounds that
 take every row in turn once all of them are set up (this shared machine's
-speed drifts by up to 50 % over minutes, and rows timed one after another
+speed drifts by up to 2x over minutes, and rows timed one after another
 inherited that drift): in each round every saltation row, then LAMMPS's W1
 runs, so that a LAMMPS / saltation ratio compares times taken minutes
 apart at most. LAMMPS's W2 runs, 13-16 times slower than saltation's, run
 in the first round only. Prints a Markdown table, with the W1 ratio of each
-round under it, and writes it with machine details to --out.
+round and their median under it, and writes it with machine details to
+--out.
 """
 
 import argparse
@@ -104,7 +105,7 @@ def time_rows(systems, steps, rounds=3, peers=(), python=None):
     """Seconds per particle-step of each (System, threads) in `systems` per
     round. Each round times every row once, in turn, then each LAMMPS run
     of `peers` (LammpsRun, with `python`) due in it, so that the machine's
-    drift over the run (up to 50 % here) falls on all rows alike and the
+    drift over the run (up to 2x here) falls on all rows alike and the
     ratios between rows (W2 / W1, 2 threads / 1, 30 000 / 3 000 grains,
     LAMMPS / saltation) compare times taken minutes apart at most."""
     for s, threads in systems:
@@ -250,8 +251,9 @@ def main():
                      f"| {skin[0] / d_m:.2g} / {skin[1] / d_m:.2g} | {pe} | {ra} |")
         for p in peers:
             if p.every_round:
+                ratios = [lt / st for lt, st in zip(p.times, rounds)]
                 per_round.append(f"{label}, {th} thread(s), LAMMPS skin {p.skin / d_m:.2g} d_m: "
-                                 + ", ".join(f"{lt / st:.2f}" for lt, st in zip(p.times, rounds)))
+                                 + ", ".join(f"{r:.2f}" for r in ratios) + f" (median {np.median(ratios):.2f})")
     if per_round:
         lines.append("")
         lines.append("W1 lammps-damping, LAMMPS / saltation in each round (each pair timed minutes apart at most):")
