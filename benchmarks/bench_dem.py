@@ -32,7 +32,7 @@ take every row in turn once all of them are set up (this shared machine's
 speed drifts by up to 2x over minutes, and rows timed one after another
 inherited that drift): in each round every saltation row, then LAMMPS's W1
 runs, so that a LAMMPS / saltation ratio compares times taken minutes
-apart at most. LAMMPS's W2 runs, 13-16 times slower than saltation's, run
+apart at most. LAMMPS's W2 runs, 13-28 times slower than saltation's, run
 in the first round only. Prints a Markdown table, with the W1 ratio of each
 round and their median under it, and writes it with machine details to
 --out.
