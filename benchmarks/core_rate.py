@@ -2,7 +2,8 @@
 
     python benchmarks/core_rate.py LABEL [--state settled|saltating] [--threads N ...]
                                    [--bed 2644|3000|30000] [--core PATH] [--list-builds]
-                                   [--alternate [--kernels VARIANT ...]]
+                                   [--alternate [--kernels VARIANT ...] [--rounds N]
+                                                [--round-steps S]]
 
 settled: the 20 x 8 d_m, delta0 = 15 d_m bed (2 644 grains), poured once and
 cached in beds/, contacts only; --bed 3000 or 30000 takes bench_dem's W1 bed
@@ -22,8 +23,10 @@ list), less 200 plain steps, per build.
 
 --alternate times every thread count of --threads, with each pair kernel
 variant of --kernels (for instance avx512 avx512_loads; default the one in
-use), alternately in one process, round by round (6 rounds of 2 000
-steps): this machine's drift disturbs that far less than separate runs.
+use), alternately in one process, round by round (--rounds, default 6,
+of --round-steps steps, default 2 000; many short rounds, such as 80 of
+300 steps, give a steadier median): this machine's drift disturbs that far
+less than separate runs.
 
 --core PATH loads the core from a built extension module (for instance the
 _core*.so of `pip install --no-deps --target DIR` from a worktree of another
@@ -136,9 +139,10 @@ def list_build_seconds(s, count: int = 200) -> float:
 def time_alternating(configs, params, st, rho, label, rounds=6, steps=2000):
     """(pair kernel variant, threads) configurations on one state, alternating:
     each of `rounds` rounds times `steps` steps of every configuration in
-    turn, each on a System of its own, so that the machine's drift falls on
-    all alike. Prints each one's best and median round and, per round, its
-    time per step over the first configuration's."""
+    turn (in reverse order every other round), each on a System of its own,
+    so that the machine's drift falls on all alike. Prints each one's best
+    and median round and its time per step over the first configuration's:
+    per round (up to 12 rounds), and their median and quartiles."""
     systems = []
     for k, threads in configs:
         _core.set_pair_kernel(k)
@@ -146,8 +150,9 @@ def time_alternating(configs, params, st, rho, label, rounds=6, steps=2000):
         systems.append(system_from_state(params, st, rho))
         systems[-1].advance(1000)
     times = [[] for _ in configs]
-    for _ in range(rounds):
-        for (k, threads), s, t in zip(configs, systems, times):
+    runs = list(zip(configs, systems, times))
+    for r in range(rounds):
+        for (k, threads), s, t in runs if r % 2 == 0 else runs[::-1]:
             _core.set_pair_kernel(k)
             _core.set_num_threads(threads)
             t0 = time.perf_counter()
@@ -155,9 +160,12 @@ def time_alternating(configs, params, st, rho, label, rounds=6, steps=2000):
             t.append((time.perf_counter() - t0) / steps / s.n)
     _core.set_pair_kernel("")
     for (k, threads), t in zip(configs, times):
-        per_round = " ".join(f"{a / b:.2f}" for a, b in zip(t, times[0]))
+        ratios = [a / b for a, b in zip(t, times[0])]
+        q1, _, q3 = statistics.quantiles(ratios, n=4)
+        per_round = ": " + " ".join(f"{x:.2f}" for x in ratios) if rounds <= 12 else ""
         print(f"[{label}] {k}, {threads} thread(s): best {min(t):.3g}, median {statistics.median(t):.3g} "
-              f"s/particle-step; over the first per round: {per_round}", flush=True)
+              f"s/particle-step; over the first, median {statistics.median(ratios):.3f} "
+              f"(quartiles {q1:.3f}, {q3:.3f}) of {rounds} rounds{per_round}", flush=True)
 
 
 def main():
@@ -169,6 +177,9 @@ def main():
     ap.add_argument("--list-builds", action="store_true", help="also time neighbour-list builds")
     ap.add_argument("--alternate", action="store_true",
                     help="time every (kernel, threads) pair alternately in one process instead")
+    ap.add_argument("--rounds", type=int, default=6, help="with --alternate: rounds (default 6)")
+    ap.add_argument("--round-steps", type=int, default=2000,
+                    help="with --alternate: steps per configuration and round (default 2000)")
     ap.add_argument("--kernels", nargs="+", metavar="VARIANT",
                     help="with --alternate: these pair kernel variants of this build "
                     "(_core.pair_kernels()); default the one in use")
@@ -177,6 +188,8 @@ def main():
     a = ap.parse_args()
     if a.kernels and not a.alternate:
         ap.error("--kernels needs --alternate")
+    if a.rounds < 2 or a.round_steps < 1:
+        ap.error("--rounds must be at least 2 and --round-steps at least 1")
     rho = SCN.grains.density
     if a.bed != 2644:
         if a.state != "settled":
@@ -191,7 +204,7 @@ def main():
     if a.alternate:
         kernels = a.kernels or [_core.pair_kernel()]
         time_alternating([(k, th) for th in a.threads for k in kernels], params, st, rho,
-                         f"{a.label}, {a.state} {a.bed}")
+                         f"{a.label}, {a.state} {a.bed}", a.rounds, a.round_steps)
         return
     for threads in a.threads:
         _core.set_num_threads(threads)
