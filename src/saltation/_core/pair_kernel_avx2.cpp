@@ -28,7 +28,7 @@ struct Lanes4 {
 template <bool kGatherInstructions>
 struct Avx2Lanes {
     static constexpr int W = 4;
-    static constexpr bool kOneDivision = true;  // pair_rows: two square roots beside each other, one division (item 22)
+    static constexpr bool kOneDivision = true;  // pair_rows: two square roots, one division (items 22, 24)
     using T = v4d;
     using M = v4l;  // a vector comparison: all bits set where true
     using I = __m128i;

@@ -118,18 +118,20 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
         T rinv, scale;  // 1/r and rotation_scale
         if constexpr (L::kOneDivision) {
             // Both from one division, not two 1/sqrt that wait on each other
-            // (the second needs n): with the separation d (|d|^2 = r2) and
-            // X = |xi|^2 (|xi|^2 r2 - (xi.d)^2) = |xi|^2 |p|^2 r2,
-            // 1/r = sqrt(X) / (r sqrt(X)) and s = |xi|^2 r2 / (r sqrt(X))
-            // (docs/benchmarks/README.md, item 22).
+            // (the second needs n): with the separation d (|d|^2 = r2),
+            // Z = |xi|^2 r2 - (xi.d)^2 = |p|^2 r2 and X = |xi|^2 Z,
+            // inv = 1/(r Z) gives 1/r = Z inv and s = |xi|/|p| = sqrt(X) r2 inv,
+            // so 1/r waits on sqrt(r2) alone, and sqrt(X) on nothing but the
+            // divider (docs/benchmarks/README.md, items 22 and 24).
             const T xd = dot(xi0, Vec3T<T>{s.dx, s.dy, s.dz});
             const T xi2 = dot(xi0, xi0);
-            const T big_x = xi2 * (xi2 * s.r2 - xd * xd);
+            const T zz = xi2 * s.r2 - xd * xd;
+            const T big_x = xi2 * zz;
             const typename L::M turns = L::gt(big_x, zero);
-            const T root_x = L::select(turns, L::sqrt(big_x), one);
-            const T inv = one / (L::sqrt(s.r2) * root_x);
-            rinv = root_x * inv;
-            scale = L::select(turns, xi2 * s.r2 * inv, zero);
+            const T z_or_one = L::select(turns, zz, one);
+            const T inv = one / (L::sqrt(s.r2) * z_or_one);
+            rinv = z_or_one * inv;
+            scale = L::select(turns, L::sqrt(big_x) * s.r2 * inv, zero);
         } else {
             rinv = L::rsqrt(s.r2);
         }
