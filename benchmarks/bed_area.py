@@ -7,7 +7,7 @@ step's data fit this machine's caches?
 Each bed is the δ0 = 15 d_m bed of core_rate.py (8 d_m across y) with the
 box --lx d_m long (poured once and cached in beds/ by bed_for); 20 d_m is
 core_rate.py's 2 644-grain bed, 5 d_m has about 660 grains, whose arrays in
-the core (about 380 KiB) fit a 512 KiB L2. Contacts only, 1 thread, restitution
+the core (about 370 KiB) fit a 512 KiB L2. Contacts only, 1 thread, restitution
 damping (core_rate.py's settled bed). Each round advances every bed by
 about 600 000 particle-steps; the script prints each bed's best and median
 round and, per round, its time per particle-step over the first bed's
