@@ -26,7 +26,7 @@ from saltation import _core
 from saltation.bed import bed_for
 from saltation.engine import system_params
 from saltation.scenario import Bed, Box, Scenario
-from states import system_from_state
+from states import ratio_summary, system_from_state
 
 PARTICLE_STEPS_PER_ROUND = 600_000
 
@@ -56,12 +56,10 @@ def main():
             s.advance(steps)
             t.append((time.perf_counter() - t0) / steps / s.n)
     for lx, s, t in zip(a.lx, systems, times):
-        ratios = [x / y for x, y in zip(t, times[0])]
-        q1, q2, q3 = statistics.quantiles(ratios, n=4)
+        _, summary = ratio_summary(t, times[0])
         print(f"{lx:g} x 8 d_m: {s.n} grains, {s.memory_bytes / s.n:.0f} B/grain in the core, "
               f"{s.overlapping_pairs / s.n:.2f} contacts per grain, best {min(t):.3g}, median "
-              f"{statistics.median(t):.3g} s/particle-step; over the first bed per round, median "
-              f"{q2:.3f} (quartiles {q1:.3f}, {q3:.3f})", flush=True)
+              f"{statistics.median(t):.3g} s/particle-step; over the first bed per round, {summary}", flush=True)
 
 
 if __name__ == "__main__":

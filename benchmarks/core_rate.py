@@ -71,7 +71,7 @@ from saltation import _core  # noqa: E402
 from saltation.bed import bed_for  # noqa: E402
 from saltation.engine import system_params  # noqa: E402
 from saltation.scenario import Bed, Box, Scenario  # noqa: E402
-from states import saltating_state, system_from_state  # noqa: E402
+from states import ratio_summary, saltating_state, system_from_state  # noqa: E402
 
 SCN = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=100), bed=Bed(delta0_dm=15))
 SALTATING = Path("beds/saltating.npz")
@@ -160,12 +160,10 @@ def time_alternating(configs, params, st, rho, label, rounds=6, steps=2000):
             t.append((time.perf_counter() - t0) / steps / s.n)
     _core.set_pair_kernel("")
     for (k, threads), t in zip(configs, times):
-        ratios = [a / b for a, b in zip(t, times[0])]
-        q1, _, q3 = statistics.quantiles(ratios, n=4)
+        ratios, summary = ratio_summary(t, times[0])
         per_round = ": " + " ".join(f"{x:.2f}" for x in ratios) if rounds <= 12 else ""
         print(f"[{label}] {k}, {threads} thread(s): best {min(t):.3g}, median {statistics.median(t):.3g} "
-              f"s/particle-step; over the first, median {statistics.median(ratios):.3f} "
-              f"(quartiles {q1:.3f}, {q3:.3f}) of {rounds} rounds{per_round}", flush=True)
+              f"s/particle-step; over the first, {summary} of {rounds} rounds{per_round}", flush=True)
 
 
 def main():

@@ -2,6 +2,8 @@
 System rebuilt from positions and velocities only (so any core version can
 run it)."""
 
+import statistics
+
 import numpy as np
 
 from saltation.engine import make_system
@@ -31,3 +33,11 @@ def system_from_state(params, st: dict, density: float):
     if params.wind.enabled and params.wind.feedback:
         s.set_tau_p(st["tau_p"])
     return s
+
+
+def ratio_summary(times: list, first: list) -> tuple[list, str]:
+    """Per-round ratios of `times` over `first` (seconds per round, at least
+    2 rounds), and "median M (quartiles Q1, Q3)" of them."""
+    ratios = [t / f for t, f in zip(times, first)]
+    q1, _, q3 = statistics.quantiles(ratios, n=4)
+    return ratios, f"median {statistics.median(ratios):.3f} (quartiles {q1:.3f}, {q3:.3f})"
