@@ -251,50 +251,64 @@ void System::kick_range(double h, int lo, int hi) {
 }
 
 double System::drift_range(int lo, int hi, bool exact) {
-    const double dt = params.dt;
-    double* x = pos.data();
-    double* y = x + n;
-    double* z = y + n;
-    const double* vx = vel.data();
-    const double* vy = vx + n;
-    double* vz = vel.data() + 2 * (size_t)n;
-    const double lx = params.lx, ly = params.ly, lz = params.lz;
+    return exact ? drift_range_of<true>(lo, hi) : drift_range_of<false>(lo, hi);
+}
+
+// kExact: returns the largest excess d^2 - h^2 of a grain's squared
+// displacement since the last list build over its squared half skin (the
+// list is rebuilt if > 0); otherwise the largest squared speed, or infinity
+// if the top wall reflected a grain. Every field the loop reads is a local
+// (__restrict): the position stores could otherwise alias n, the box and
+// the array pointers, which it would reload for every grain (item 25).
+template <bool kExact>
+double System::drift_range_of(int lo, int hi) {
+    const size_t nn = (size_t)n;
+    const double dt = params.dt, lx = params.lx, ly = params.ly, lz = params.lz;
     const bool top_wall = params.top_wall;
-    // exact: the largest excess d^2 - h^2 of a grain's squared displacement
-    // since the last list build over its squared half skin (the list is
-    // rebuilt if > 0); otherwise the largest squared speed, or infinity if
-    // the top wall reflected a grain.
-    const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
-    const double* ref = neighbors.ref_pos.data();
-    const double* half_skin = neighbors.half_skin.data();
-    double m = have_ref || !exact ? 0.0 : INFINITY;
+    double* __restrict x = pos.data();
+    double* __restrict y = x + nn;
+    double* __restrict z = y + nn;
+    const double* __restrict vx = vel.data();
+    const double* __restrict vy = vx + nn;
+    double* __restrict vz = vel.data() + 2 * nn;
+    const uint8_t* __restrict still = frozen.data();
+    int32_t* __restrict image = image_x.data();
+    const double* __restrict rad = radius.data();
+    const bool have_ref = neighbors.ref_pos.size() == 3 * nn;
+    const double* __restrict ref_x = neighbors.ref_pos.data();
+    const double* __restrict ref_y = ref_x + nn;
+    const double* __restrict ref_z = ref_x + 2 * nn;
+    const double* __restrict half_skin = neighbors.half_skin.data();
+    double m = have_ref || !kExact ? 0.0 : INFINITY;
     // The new position in locals, stored once: the stores through x, y, z
     // would otherwise be read back for each test (item 21).
     for (int i = lo; i < hi; ++i) {
-        if (frozen[i]) continue;
+        if (still[i]) continue;
         double xi = x[i] + dt * vx[i], yi = y[i] + dt * vy[i], zi = z[i] + dt * vz[i];
         // periodic x and y
         if (xi >= lx) {
             xi -= lx;
-            ++image_x[i];
+            ++image[i];
         } else if (xi < 0.0) {
             xi += lx;
-            --image_x[i];
+            --image[i];
         }
         if (yi >= ly) yi -= ly;
         else if (yi < 0.0) yi += ly;
         // specular top wall (DESIGN §2.3)
-        if (top_wall && zi + radius[i] > lz && vz[i] > 0.0) {
-            zi = 2.0 * (lz - radius[i]) - zi;
+        if (top_wall && zi + rad[i] > lz && vz[i] > 0.0) {
+            zi = 2.0 * (lz - rad[i]) - zi;
             vz[i] = -vz[i];
-            if (!exact) m = INFINITY;
+            if (!kExact) m = INFINITY;
         }
         x[i] = xi;
         y[i] = yi;
         z[i] = zi;
-        if (!exact) m = std::max(m, vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
-        else if (have_ref)
-            m = std::max(m, excess_of(xi - ref[i], yi - ref[n + i], zi - ref[2 * (size_t)n + i], half_skin[i]));
+        if constexpr (!kExact) {
+            m = std::max(m, vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
+        } else if (have_ref) {
+            m = std::max(m, excess_in_box(xi - ref_x[i], yi - ref_y[i], zi - ref_z[i], half_skin[i], lx, ly));
+        }
     }
     return m;
 }
@@ -409,9 +423,11 @@ int System::prepare_drag(int lo, int hi, bool cells) {
 // Phase 2 of a force pass for grains [lo, hi): each grain's own forces
 // (gravity, damping, drag, floor) plus its pair sums (the rows of the pair
 // kernel); with kick_h > 0 (s), then its second half kick and hop tracking.
-// Compiled once with and once without the wind, so that the bed at rest runs
-// a loop with no drag code in it.
-template <bool kWind>
+// Compiled with and without the wind and the global damping, so that the bed
+// at rest runs a loop with no drag code in it, and a run one with no damping
+// terms (3 % of the bed's step on the Zen 1 host, docs/benchmarks/README.md,
+// item 25).
+template <bool kWind, bool kDamped>
 void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next,
                         DragBins* bins, const BlockSums& sums) {
     const double* z = pos.data() + 2 * (size_t)n;
@@ -429,8 +445,15 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
     double* tz = ty + n;
     const double g = params.gravity, visc = params.viscous_damping;
     const bool floor = params.floor;
+    // The partitions' rows and bounds in locals: the stores below could
+    // otherwise alias the bounds, which the loop would reload for every grain.
     double* rows[NeighborList::kPartitions];
-    for (int p = 0; p < NeighborList::kPartitions; ++p) rows[p] = partition_rows(p);
+    int part_lo[NeighborList::kPartitions], part_hi[NeighborList::kPartitions];
+    for (int p = 0; p < NeighborList::kPartitions; ++p) {
+        rows[p] = partition_rows(p);
+        part_lo[p] = neighbors.partitions[p].lo;
+        part_hi[p] = neighbors.partitions[p].hi;
+    }
     // The drag and the ground's x-force of each block in 8 partial sums
     // each, grain i in sum i % 8, added up in order at the block's end: the
     // order of the 8-wide pass (grain_pass.hpp), which gives the same totals
@@ -451,9 +474,8 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
         // a partner).
         double row[kRowWidth] = {};
         for (int p = 0; p < NeighborList::kPartitions; ++p) {
-            const NeighborList::Partition& part = neighbors.partitions[p];
-            if (i < part.lo || i >= part.hi) continue;
-            double* r = rows[p] + (size_t)kRowWidth * (i - part.lo);
+            if (i < part_lo[p] || i >= part_hi[p]) continue;
+            double* r = rows[p] + (size_t)kRowWidth * (i - part_lo[p]);
             for (int c = 0; c < kRowWidth; ++c) row[c] += r[c];
             std::fill_n(r, kRowWidth, 0.0);
         }
@@ -464,10 +486,17 @@ void System::sum_forces(int lo, int hi, bool update_history, double kick_h, bool
             continue;
         }
         const double mi = mass[i], ri = radius[i];
-        double f0 = -visc * mi * vx[i], f1 = -visc * mi * vy[i], f2 = -mi * g - visc * mi * vz[i];
-        // Global viscous damping (bed preparation only) on translation and rotation.
-        const double vi = visc != 0.0 ? visc / inv_inertia[i] : 0.0;  // no divide in a run
-        double t0 = -vi * wx[i], t1 = -vi * wy[i], t2 = -vi * wz[i];
+        double f0 = 0.0, f1 = 0.0, f2 = -mi * g, t0 = 0.0, t1 = 0.0, t2 = 0.0;
+        if constexpr (kDamped) {
+            // Global viscous damping (bed preparation only) on translation and rotation.
+            f0 = -visc * mi * vx[i];
+            f1 = -visc * mi * vy[i];
+            f2 = -mi * g - visc * mi * vz[i];
+            const double vi = visc / inv_inertia[i];
+            t0 = -vi * wx[i];
+            t1 = -vi * wy[i];
+            t2 = -vi * wz[i];
+        }
         int nc = 0;
 
         if constexpr (kWind) {
@@ -682,11 +711,15 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
         if (vector_grains) {
             top = sum_forces_avx512(grains, lo, hi, bin, sums, moved);
         } else {
+            const bool damped = params.viscous_damping != 0.0;
             if (wind_on) {
                 top = prepare_drag(lo, hi, binning);
-                sum_forces<true>(lo, hi, update_history, kick_h, kick_next, bin, sums);
+                if (damped) sum_forces<true, true>(lo, hi, update_history, kick_h, kick_next, bin, sums);
+                else sum_forces<true, false>(lo, hi, update_history, kick_h, kick_next, bin, sums);
+            } else if (damped) {
+                sum_forces<false, true>(lo, hi, update_history, kick_h, kick_next, bin, sums);
             } else {
-                sum_forces<false>(lo, hi, update_history, kick_h, kick_next, bin, sums);
+                sum_forces<false, false>(lo, hi, update_history, kick_h, kick_next, bin, sums);
             }
             if (kick_next) moved = drift_range(lo, hi, drift_exact);
         }

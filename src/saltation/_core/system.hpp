@@ -132,7 +132,7 @@ private:
     KickDriftArgs drift_args(bool exact);
     double excess_after_drift(bool exact, double m);
     double next_excess_ = 0.0;  // that of the drift done by the last force pass (kick_next)
-    template <bool kWind>
+    template <bool kWind, bool kDamped>
     void sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next, DragBins* bins,
                     const BlockSums& sums);
     ContactForce floor_contact(int i, double overlap, bool update_history);
@@ -142,13 +142,19 @@ private:
     static double wind_velocity_of(const void* system, double z, int cell);
     void kick_range(double half_dt, int lo, int hi);
     double drift_range(int lo, int hi, bool exact);
+    template <bool kExact>
+    double drift_range_of(int lo, int hi);
     // Excess (m^2) of grain i: its squared displacement since the last list
     // build less its squared half skin; the largest over mobile grains.
     double excess(int i) const;
     // The same of a displacement d (m) and half skin h (m): |d|^2 - h^2, d min-imaged in x and y.
     double excess_of(double dx, double dy, double dz, double h) const {
-        dx = min_image(dx, params.lx);
-        dy = min_image(dy, params.ly);
+        return excess_in_box(dx, dy, dz, h, params.lx, params.ly);
+    }
+    // The same in a box of lengths lx, ly (m) the caller holds.
+    static double excess_in_box(double dx, double dy, double dz, double h, double lx, double ly) {
+        dx = min_image(dx, lx);
+        dy = min_image(dy, ly);
         return dx * dx + dy * dy + dz * dz - h * h;
     }
     double largest_excess() const;
