@@ -47,6 +47,7 @@ import importlib.util
 import statistics
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +78,18 @@ SCN = Scenario(box=Box(lx_dm=20, ly_dm=8, lz_dm=100), bed=Bed(delta0_dm=15))
 SALTATING = Path("beds/saltating.npz")
 
 
+@contextmanager
+def two_threads():
+    """Two threads while a cached state is made, then the caller's count back
+    (a script that set 1 thread and found no cache would otherwise time 2)."""
+    before = _core.get_max_threads()
+    _core.set_num_threads(2)
+    try:
+        yield
+    finally:
+        _core.set_num_threads(before)
+
+
 def wind_params():
     p = system_params(SCN, wind=True)
     p.wind.ustar = 0.4
@@ -92,8 +105,8 @@ def settled_state() -> dict:
 
 def cached_saltating_state() -> dict:
     if not SALTATING.exists():
-        _core.set_num_threads(2)
-        st = saltating_state(SCN, bed_for(SCN), wind_params(), 0.3)
+        with two_threads():
+            st = saltating_state(SCN, bed_for(SCN), wind_params(), 0.3)
         del st["system"]
         SALTATING.parent.mkdir(parents=True, exist_ok=True)
         np.savez(SALTATING, **st)
@@ -113,8 +126,8 @@ def bench_bed(grains: int):
         n = len(small.radii)
         st = {"pos": small.state["pos"].reshape(3, n).T, "radii": small.radii}
         if grains == 30000:
-            _core.set_num_threads(2)
-            st = bd.big_settled_state(st)
+            with two_threads():
+                st = bd.big_settled_state(st)
         path.parent.mkdir(exist_ok=True)
         np.savez(path, **st)
     with np.load(path) as f:
