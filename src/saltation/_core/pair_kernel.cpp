@@ -92,15 +92,22 @@ PartnerReadProbe probe_of(const std::string& isa) {
     return nullptr;
 }
 
-// The widest variant this CPU runs; of an AVX-512 or AVX2 pair, the loads
-// form where it reads partner data at least 20 % faster than the gathers (a
-// margin over the probe's noise; elsewhere the kernel as it was measured in
-// sessions 1-12).
+// The widest variant this CPU runs; of an AVX-512 or AVX2 pair, the form
+// that reads partner data at least 20 % faster in the probe (a margin over
+// its noise), and where neither does, the form the whole kernel ran faster
+// in on that ISA's hosts: the gathers for AVX-512 (sessions 1-12's host),
+// the loads for AVX2 (1.31-1.35x on Zen 1, 1.17-1.27x on Zen 3, where the
+// probe read as fast with gathers as with loads, 17.2 against 17.6 ns:
+// the probe times reads alone, and Zen's gathers also hold up the rest of
+// the loop; docs/benchmarks/README.md, item 26).
 const Variant* default_variant() {
     const Variant* v = find_variant("");
     if (const PartnerReadProbe probe = probe_of(v->name)) {
         const PartnerReadTimes t = probe();
-        if (t.loads_ns < 0.8 * t.gather_ns) v = find_variant(std::string(v->name) + "_loads");
+        const bool loads_unless_gathers_win = std::string(v->name) == "avx2";
+        const bool loads = loads_unless_gathers_win ? !(t.gather_ns < 0.8 * t.loads_ns)
+                                                    : t.loads_ns < 0.8 * t.gather_ns;
+        if (loads) v = find_variant(std::string(v->name) + "_loads");
     }
     return v;
 }

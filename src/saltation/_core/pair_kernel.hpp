@@ -70,7 +70,8 @@ struct PairKernelFunctions {
 // "avx512_loads" and "avx2_loads" are "avx512" and "avx2" with the partners'
 // data read by scalar loads in place of gather instructions, to the bit the
 // same. The widest this CPU runs is used, of its two forms the one
-// time_partner_reads (time_partner_reads_avx2) finds faster,
+// time_partner_reads (time_partner_reads_avx2) finds clearly faster, else
+// the gathers for AVX-512 and the loads for AVX2 (pair_kernel.cpp),
 // unless another is chosen (for tests and benchmarks; "" goes back to that
 // default); the choice holds for the whole process. With either AVX-512 form the
 // first half kick and drift, the per-grain totals (grain_pass.hpp) and the
