@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import D_M, RHO_P, mass_of, params, system
+from conftest import D_M, mass_of, params, system
 from saltation.engine import DEFAULT_DT_FRACTION, contact_time, lightest_pair_contact_time, zeta_from_restitution
 from saltation.scenario import Scenario
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import D_M, RHO_P, mass_of, params, system
+from conftest import D_M, mass_of, params, system
 from saltation import _core
 from saltation.engine import DEFAULT_DT_FRACTION, lightest_pair_contact_time
 from saltation.scenario import Scenario

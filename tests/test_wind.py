@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from conftest import D_M, RHO_P, mass_of, params, system
+from conftest import D_M, mass_of, params, system
 from saltation import _core
 
 RHO_F, MU_F, KAPPA = 1.225, 1.8702e-5, 0.4
