@@ -66,10 +66,10 @@ def test_start_up_choice_is_a_form_of_the_widest_kernel():
     assert _core.vector_grain_pass() == widest.startswith("avx512")
     for isa in ("avx512", "avx2"):
         if isa in _core.pair_kernels():
-            gather_ns, loads_ns = _core.partner_read_times(isa)
+            gather_ns, loads_ns = _core.kernel_form_times(isa)
             assert gather_ns > 0 and loads_ns > 0
     with pytest.raises(ValueError, match="isa must be avx512 or avx2"):
-        _core.partner_read_times("scalar")
+        _core.kernel_form_times("scalar")
 
 
 def test_unknown_variant_is_refused_with_the_choices():

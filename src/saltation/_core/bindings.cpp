@@ -103,16 +103,12 @@ NB_MODULE(_core, m) {
     m.def("set_pair_kernel", &saltation::set_pair_kernel_variant, "name"_a,
           "Use another pair kernel variant (same forces to rounding; for tests and benchmarks); "
           "'' goes back to the one chosen at start-up.");
-    m.def(
-        "partner_read_times",
-        [](const std::string& isa) {
-            const saltation::PartnerReadTimes t = saltation::partner_read_times(isa);
+    m.def("kernel_form_times", [](const std::string& isa) {
+            const saltation::KernelFormTimes t = saltation::kernel_form_times(isa);
             return std::make_pair(t.gather_ns, t.loads_ns);
-        },
-        "isa"_a = "avx512",
-        "(gather_ns, loads_ns): ns to read one vector of entries' partner data (10 x 8 doubles "
-        "for avx512, 10 x 4 for avx2, from L1) with gather instructions and with scalar loads, "
-        "the probe that picks between the ISA's two kernel forms at start-up.");
+        }, "isa"_a,
+        "(gather_ns, loads_ns): ns per entry of the pair kernel's two forms for isa ('avx512' or "
+        "'avx2') on a small packed bed, the start-up probe that picks between them.");
     m.def("get_max_threads", []() {
 #ifdef _OPENMP
         return omp_get_max_threads();

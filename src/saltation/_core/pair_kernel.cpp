@@ -1,7 +1,10 @@
 #include "pair_kernel.hpp"
 
+#include <chrono>
 #include <cstring>
 #include <stdexcept>
+
+#include "aligned.hpp"
 
 #include "pair_kernel_loop.hpp"
 
@@ -80,34 +83,88 @@ const Variant* find_variant(const std::string& name) {
     return nullptr;
 }
 
-// The start-up probe of an ISA with a gather and a loads form, or null.
-using PartnerReadProbe = PartnerReadTimes (*)();
-PartnerReadProbe probe_of(const std::string& isa) {
-#ifdef SALTATION_AVX512_KERNEL
-    if (isa == "avx512") return time_partner_reads;
-#endif
-#ifdef SALTATION_AVX2_KERNEL
-    if (isa == "avx2") return time_partner_reads_avx2;
-#endif
-    return nullptr;
+// The start-up probe's bed (time_kernel_forms): a cubic lattice of 10 x 10 x
+// 10 grains 2e-4 m across at 0.98 of a diameter, each moved by up to 1 % of
+// it and given a velocity and spin, with its 3 lattice neighbours ahead of
+// it listed (2 700 entries, all overlapping; 0.4 MB in all, within a core's
+// L2 as a partition's state is in a step).
+struct ProbeBed {
+    static constexpr int kSide = 10, kGrains = kSide * kSide * kSide;
+    std::vector<double> state = std::vector<double>(10 * (size_t)kGrains);  // x..wz, radius
+    std::vector<int32_t> owner, index;
+    std::vector<uint8_t> to_frozen;
+    std::vector<double> coef, history_in, history_out;
+    AlignedVector<double> rows = AlignedVector<double>((size_t)kRowWidth * (kGrains + 1));
+    PairKernelArgs args{};
+
+    ProbeBed() {
+        constexpr double d = 2e-4, spacing = 0.98 * d;
+        uint64_t seed = 12345;
+        const auto uniform = [&seed] {  // in [-1, 1), a 64-bit LCG
+            seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
+            return (double)(seed >> 11) * 0x1p-52 - 1.0;
+        };
+        const auto at = [](int ix, int iy, int iz) { return (iz * kSide + iy) * kSide + ix; };
+        for (int iz = 0; iz < kSide; ++iz)
+            for (int iy = 0; iy < kSide; ++iy)
+                for (int ix = 0; ix < kSide; ++ix) {
+                    const int g = at(ix, iy, iz);
+                    const int cell[3] = {ix, iy, iz};
+                    for (int c = 0; c < 3; ++c) {
+                        state[c * (size_t)kGrains + g] = spacing * (cell[c] + 0.5) + 0.01 * d * uniform();
+                        state[(3 + c) * (size_t)kGrains + g] = 0.01 * uniform();  // m/s
+                        state[(6 + c) * (size_t)kGrains + g] = 10.0 * uniform();  // rad/s
+                    }
+                    state[9 * (size_t)kGrains + g] = 0.5 * d;
+                    if (ix + 1 < kSide) owner.push_back(g), index.push_back(at(ix + 1, iy, iz));
+                    if (iy + 1 < kSide) owner.push_back(g), index.push_back(at(ix, iy + 1, iz));
+                    if (iz + 1 < kSide) owner.push_back(g), index.push_back(at(ix, iy, iz + 1));
+                }
+        const int64_t e = (int64_t)owner.size();
+        to_frozen.assign(e + 4, 0);  // with the padding PairKernelArgs asks for
+        coef.assign(e, 5.5e-9);      // m_eff (kg) of two grains of quartz
+        history_in.assign(3 * e, 0.0);
+        history_out.assign(3 * e, 0.0);
+        const double* q = state.data();
+        const size_t n = kGrains;
+        args = {q, q + n, q + 2 * n, q + 3 * n, q + 4 * n, q + 5 * n, q + 6 * n, q + 7 * n, q + 8 * n,
+                q + 9 * n, owner.data(), index.data(), to_frozen.data(), coef.data(), e,
+                1.0, 1.0, 1e3, 1e3, 0.5, 1e4, 1e4, 1e-6, history_in.data(), history_out.data(),
+                kGrains, 0};
+    }
+};
+
+// ns per entry of a kernel's two forms on the probe bed: the best of 7
+// rounds of 4 passes each, the forms alternating round by round.
+KernelFormTimes time_kernel_forms(const PairKernelFunctions& gathers, const PairKernelFunctions& loads) {
+    ProbeBed bed;
+    double best[2] = {1e30, 1e30};
+    for (int round = 0; round < 7; ++round)
+        for (int f = 0; f < 2; ++f) {
+            const PairKernelFunctions& k = f == 0 ? gathers : loads;
+            const auto t0 = std::chrono::steady_clock::now();
+            for (int pass = 0; pass < 4; ++pass) k.range(bed.args, 0, bed.args.entries, bed.rows.data(), 0);
+            const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            best[f] = std::min(best[f], s);
+        }
+    const double per_entry = 1e9 / (4.0 * bed.args.entries);
+    return {best[0] * per_entry, best[1] * per_entry};
 }
 
 // The widest variant this CPU runs; of an AVX-512 or AVX2 pair, the form
-// that reads partner data at least 20 % faster in the probe (a margin over
-// its noise), and where neither does, the form the whole kernel ran faster
-// in on that ISA's hosts: the gathers for AVX-512 (sessions 1-12's host),
-// the loads for AVX2 (1.31-1.35x on Zen 1, 1.17-1.27x on Zen 3, where the
-// probe read as fast with gathers as with loads, 17.2 against 17.6 ns:
-// the probe times reads alone, and Zen's gathers also hold up the rest of
-// the loop; docs/benchmarks/README.md, item 26).
+// that ran the probe bed faster. The two forms give the same results to the
+// bit; which reads partners faster in the kernel depends on the CPU: the
+// gathers on sessions 1-12's Intel host, the loads on session 13's (whose
+// microcode against Gather Data Sampling slows gathers) and on AMD's Zen 1
+// and Zen 3, where a gather is microcoded (docs/benchmarks/README.md, items
+// 20, 21 and 26). The probe times the whole kernel, not the reads alone:
+// on Zen 3 those were as fast with gathers as with loads, the kernel 1.27x
+// slower with gathers.
 const Variant* default_variant() {
     const Variant* v = find_variant("");
-    if (const PartnerReadProbe probe = probe_of(v->name)) {
-        const PartnerReadTimes t = probe();
-        const bool loads_unless_gathers_win = std::string(v->name) == "avx2";
-        const bool loads = loads_unless_gathers_win ? !(t.gather_ns < 0.8 * t.loads_ns)
-                                                    : t.loads_ns < 0.8 * t.gather_ns;
-        if (loads) v = find_variant(std::string(v->name) + "_loads");
+    if (const Variant* loads = find_variant(std::string(v->name) + "_loads")) {
+        const KernelFormTimes t = time_kernel_forms(*v->kernel, *loads->kernel);
+        if (t.loads_ns < t.gather_ns) v = loads;
     }
     return v;
 }
@@ -129,12 +186,13 @@ void pair_forces_listed(const PairKernelArgs& a, const int32_t* list, int64_t co
     chosen->kernel->listed(a, list, count, rows, first);
 }
 
-PartnerReadTimes partner_read_times(const std::string& isa) {
-    const PartnerReadProbe probe = probe_of(isa);
-    if (!probe || !find_variant(isa))
-        throw std::invalid_argument("partner_read_times: isa must be avx512 or avx2 and run on this CPU, not '" +
+KernelFormTimes kernel_form_times(const std::string& isa) {
+    const Variant* g = find_variant(isa);
+    const Variant* l = find_variant(isa + "_loads");
+    if (isa.empty() || !g || !l)
+        throw std::invalid_argument("kernel_form_times: isa must be avx512 or avx2 and run on this CPU, not '" +
                                     isa + "'");
-    return probe();
+    return time_kernel_forms(*g->kernel, *l->kernel);
 }
 
 std::vector<std::string> pair_kernel_variants() {
@@ -165,3 +223,4 @@ void set_pair_kernel_variant(const std::string& name) {
 }
 
 }  // namespace saltation
+

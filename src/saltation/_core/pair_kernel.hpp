@@ -69,9 +69,8 @@ struct PairKernelFunctions {
 // to rounding: "avx512" (8 entries at a time), "avx2" (4) and "scalar" (1).
 // "avx512_loads" and "avx2_loads" are "avx512" and "avx2" with the partners'
 // data read by scalar loads in place of gather instructions, to the bit the
-// same. The widest this CPU runs is used, of its two forms the one
-// time_partner_reads (time_partner_reads_avx2) finds clearly faster, else
-// the gathers for AVX-512 and the loads for AVX2 (pair_kernel.cpp),
+// same. The widest this CPU runs is used, of its two forms the one that
+// runs a small packed bed faster at start-up (kernel_form_times),
 // unless another is chosen (for tests and benchmarks; "" goes back to that
 // default); the choice holds for the whole process. With either AVX-512 form the
 // first half kick and drift, the per-grain totals (grain_pass.hpp) and the
@@ -79,17 +78,14 @@ struct PairKernelFunctions {
 std::vector<std::string> pair_kernel_variants();  // those this CPU can run, widest first
 std::string pair_kernel_variant();
 void set_pair_kernel_variant(const std::string& name);  // std::invalid_argument if not runnable
-// ns to read one vector of entries' partner data (10 x 8 doubles for
-// "avx512", 10 x 4 for "avx2", from L1) with gather instructions and with
-// scalar loads: the start-up probe between an ISA's two forms.
-// std::invalid_argument unless isa is one of those two and runs here.
-struct PartnerReadTimes {
+// ns per entry of an ISA's two forms ("avx512" or "avx2": with gathers and
+// with loads) on the start-up probe's small packed bed (pair_kernel.cpp),
+// the figures that choose between them. std::invalid_argument unless isa is
+// one of those two and runs here.
+struct KernelFormTimes {
     double gather_ns, loads_ns;
 };
-PartnerReadTimes partner_read_times(const std::string& isa);
-// The probes themselves, one per ISA file; only where that ISA runs.
-PartnerReadTimes time_partner_reads();       // pair_kernel_avx512.cpp
-PartnerReadTimes time_partner_reads_avx2();  // pair_kernel_avx2.cpp
+KernelFormTimes kernel_form_times(const std::string& isa);
 // Whether those passes run 8 at a time: with an AVX-512 variant unless
 // switched off (for the test that compares them with the scalar ones).
 bool vector_grain_pass();

@@ -167,6 +167,4 @@ struct Avx2Lanes {
 extern const PairKernelFunctions pair_kernel_avx2 = PairKernelOf<Avx2Lanes<true>>::functions;
 extern const PairKernelFunctions pair_kernel_avx2_loads = PairKernelOf<Avx2Lanes<false>>::functions;
 
-PartnerReadTimes time_partner_reads_avx2() { return time_partner_reads_of<Avx2Lanes<true>, Avx2Lanes<false>>(); }
-
 }  // namespace saltation

@@ -19,8 +19,8 @@ struct Lanes32 {
 // kGatherInstructions: read base[index] per lane with the gather instructions
 // (vgatherdpd, vpgatherdd), or with eight loads, each broadcast into its lane
 // (a masked vbroadcastsd from memory: a load and a blend on either vector
-// port; the start-up probe reads faster so than by inserting pairs of lanes,
-// which all issue on port 5, and in the kernel the two are even). The two
+// port; item 20's probe of the reads alone found it faster than inserting
+// pairs of lanes, which all issue on port 5, and in the kernel the two are even). The two
 // read the same values, so their results are the same to the bit; which is
 // faster depends on the CPU: where the microcode that mitigates Gather Data
 // Sampling ("Downfall", Skylake to Ice Lake) runs, a gather of 8 doubles
@@ -149,7 +149,5 @@ struct Avx512Lanes : Avx512MaskLanes {
 
 extern const PairKernelFunctions pair_kernel_avx512 = PairKernelOf<Avx512Lanes<true>>::functions;
 extern const PairKernelFunctions pair_kernel_avx512_loads = PairKernelOf<Avx512Lanes<false>>::functions;
-
-PartnerReadTimes time_partner_reads() { return time_partner_reads_of<Avx512Lanes<true>, Avx512Lanes<false>>(); }
 
 }  // namespace saltation

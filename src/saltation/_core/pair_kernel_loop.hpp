@@ -27,7 +27,6 @@
 // (the end of the range) are never stored.
 #pragma once
 #include <algorithm>
-#include <chrono>
 #include <cstdint>
 
 #include "contact.hpp"
@@ -188,42 +187,6 @@ SALTATION_INLINE int64_t pair_overlaps_of(const PairKernelArgs& args, int64_t k0
         kept += L::compress(out + kept, k, s.touch, count);
     }
     return kept;
-}
-
-// Seconds for `rounds` rounds of 10 reads of L::W doubles with L::gather (the
-// partner reads of one vector of entries) from an L1-resident table, the
-// best of 5.
-template <class L>
-double partner_read_seconds(const double* table, const int32_t* lanes, int rounds) {
-    double best = 1e30;
-    for (int rep = 0; rep < 5; ++rep) {
-        const auto t0 = std::chrono::steady_clock::now();
-        typename L::T sum = L::splat(0.0);
-        for (int r = 0; r < rounds; ++r) {
-            const typename L::I idx = L::load_index(lanes + L::W * (r & 15), L::W);
-            for (int f = 0; f < 10; ++f) sum += L::gather(table + 64 * f, idx);
-        }
-        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        volatile double keep = sum[0];  // the reads are not optimized away
-        (void)keep;
-        best = std::min(best, s);
-    }
-    return best;
-}
-
-// ns for the partner reads of one vector of entries (10 x W doubles) by the
-// lanes types Gathers and Loads, which read the same with and without
-// gather instructions (time_partner_reads).
-template <class Gathers, class Loads>
-PartnerReadTimes time_partner_reads_of() {
-    alignas(64) static double table[1024];
-    alignas(32) static int32_t lanes[128];
-    for (int q = 0; q < 1024; ++q) table[q] = 1.0 / (q + 1);
-    for (int q = 0; q < 128; ++q) lanes[q] = (q * 389) % 384;  // scattered indices
-    constexpr int kRounds = 2000;
-    const double g = partner_read_seconds<Gathers>(table, lanes, kRounds);
-    const double l = partner_read_seconds<Loads>(table, lanes, kRounds);
-    return {g / kRounds * 1e9, l / kRounds * 1e9};
 }
 
 // The three kernel functions of a lanes type (PairKernelFunctions).
