@@ -86,8 +86,8 @@ const Variant* find_variant(const std::string& name) {
 // The start-up probe's bed (time_kernel_forms): a cubic lattice of 10 x 10 x
 // 10 grains 2e-4 m across at 0.98 of a diameter, each moved by up to 1 % of
 // it and given a velocity and spin, with its 3 lattice neighbours ahead of
-// it listed (2 700 entries, all overlapping; 0.4 MB in all, within a core's
-// L2 as a partition's state is in a step).
+// it listed (2 700 entries, all overlapping; about 0.3 MB in all, within a
+// core's L2 as a partition's state is in a step).
 struct ProbeBed {
     static constexpr int kSide = 10, kGrains = kSide * kSide * kSide;
     std::vector<double> state = std::vector<double>(10 * (size_t)kGrains);  // x..wz, radius
@@ -223,4 +223,3 @@ void set_pair_kernel_variant(const std::string& name) {
 }
 
 }  // namespace saltation
-

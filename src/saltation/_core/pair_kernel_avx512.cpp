@@ -20,12 +20,13 @@ struct Lanes32 {
 // (vgatherdpd, vpgatherdd), or with eight loads, each broadcast into its lane
 // (a masked vbroadcastsd from memory: a load and a blend on either vector
 // port; item 20's probe of the reads alone found it faster than inserting
-// pairs of lanes, which all issue on port 5, and in the kernel the two are even). The two
-// read the same values, so their results are the same to the bit; which is
-// faster depends on the CPU: where the microcode that mitigates Gather Data
-// Sampling ("Downfall", Skylake to Ice Lake) runs, a gather of 8 doubles
-// takes about 35 cycles, over twice the loads (docs/benchmarks/README.md,
-// item 20). pair_kernel.cpp times both at start-up and uses the faster.
+// pairs of lanes, which all issue on port 5, and in the kernel the two are
+// even). The two read the same values, so their results are the same to the
+// bit; which is faster depends on the CPU: where the microcode that
+// mitigates Gather Data Sampling ("Downfall", Skylake to Ice Lake) runs, a
+// gather of 8 doubles takes about 35 cycles, over twice the loads
+// (docs/benchmarks/README.md, item 20). pair_kernel.cpp times the kernel in
+// both forms at start-up and uses the faster.
 template <bool kGatherInstructions>
 struct Avx512Lanes : Avx512MaskLanes {
     static constexpr int W = 8;
