@@ -34,6 +34,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_
   target_sources(_core PRIVATE src/saltation/_core/pair_kernel_avx512.cpp
                                src/saltation/_core/pair_kernel_avx2.cpp
                                src/saltation/_core/grain_pass_avx512.cpp
+                               src/saltation/_core/grain_pass_avx2.cpp
                                src/saltation/_core/neighbor_search_avx512.cpp)
   set_source_files_properties(src/saltation/_core/pair_kernel_avx512.cpp
     PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-mtune=icelake-server;-mprefer-vector-width=512")
@@ -45,5 +46,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_
     PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-mtune=icelake-server;-ffp-contract=off")
   set_source_files_properties(src/saltation/_core/pair_kernel_avx2.cpp
     PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3")
+  set_source_files_properties(src/saltation/_core/grain_pass_avx2.cpp
+    PROPERTIES COMPILE_OPTIONS "-march=x86-64-v3;-ffp-contract=off")
   target_compile_definitions(_core PRIVATE SALTATION_AVX512_KERNEL SALTATION_AVX2_KERNEL)
 endif()

@@ -64,6 +64,7 @@ def test_start_up_choice_is_a_form_of_the_widest_kernel():
     _core.set_pair_kernel("")
     assert _core.pair_kernel() in (widest, widest + "_loads")
     assert _core.vector_grain_pass() == widest.startswith("avx512")
+    assert _core.grain_pass_width() == {"avx512": 8, "avx2": 4}.get(widest, 1)
     for isa in ("avx512", "avx2"):
         if isa in _core.pair_kernels():
             gather_ns, loads_ns = _core.kernel_form_times(isa)

@@ -1,4 +1,5 @@
-// Per-grain passes 8 grains at a time with AVX-512 (grain_pass_avx512.cpp):
+// Per-grain passes 8 grains at a time with AVX-512 (grain_pass_avx512.cpp),
+// or 4 at a time with AVX2 (grain_pass_avx2.cpp):
 // the first half kick and the drift, and the per-grain totals of a force
 // pass (System::sum_forces: each grain's pair sums, its rows of the pair
 // kernel, plus gravity, viscous damping, the floor and the wind's drag give
@@ -13,6 +14,22 @@
 #include "contact.hpp"
 
 namespace saltation {
+
+// cbrt_nonneg (wind.hpp) of each lane of V, a GCC vector of doubles whose
+// bits are the vector U of unsigned 64-bit integers, its operations in its
+// order: the vector passes' drag (grain_pass_avx512.cpp, grain_pass_avx2.cpp).
+template <class V, class U>
+SALTATION_INLINE V cbrt_nonneg_lanes(V x) {
+    const U b = (U)x;
+    U third = (b >> 2) + (b >> 4);
+    for (int s = 4; s <= 32; s *= 2) third += third >> s;
+    V r = (V)(0x553EF0FF289DD796ULL - third);
+    for (int step = 0; step < 4; ++step) {
+        const V xr = x * r, r2 = r * r, r3 = r * (1.0 / 3.0);
+        r = r3 * (4.0 - xr * r2);
+    }
+    return x * r * r;
+}
 
 // The first half kick and the drift (System::kick_range, drift_range), 8
 // grains at a time: v += h F / m, w += h T / I, then x += dt v for mobile
@@ -74,9 +91,11 @@ struct GrainPassArgs {
     // damping, of m_eff = the grain's mass.
     double kn, kt, mu, floor_dt;
     DampingLaw damping;
-    // Back into System: hop tracking of grain i.
+    // Back into System: hop tracking of grain i, and (the 4-wide pass) the
+    // floor contact of grain i at overlap (m), System::floor_contact.
     void* system;
     void (*track_hop)(void* system, int i);
+    ContactForce (*floor_contact)(void* system, int i, double overlap, bool update_history);
 };
 
 // Grains [lo, hi): returns what System::drift_range returns.
@@ -110,6 +129,19 @@ struct BlockSums {
 // to bin is appended there; with a.drift, drift_max is set to the drift's
 // result (else left alone). Returns the highest wind cell of a grain (-1:
 // none, or no wind), as System::prepare_drag.
+// The same 4 grains at a time with AVX2 (grain_pass_avx2.cpp), its floor
+// contacts and hop tracking called back one grain at a time.
+#ifdef SALTATION_AVX2_KERNEL
+int sum_forces_avx2(const GrainPassArgs& a, int lo, int hi, DragBins* bins, const BlockSums& sums,
+                    double& drift_max);
+double kick_drift_avx2(const KickDriftArgs& a, int lo, int hi);
+#else  // not built here; grain_pass_width() is never 4, so never called
+inline int sum_forces_avx2(const GrainPassArgs&, int, int, DragBins*, const BlockSums&, double&) {
+    std::abort();
+}
+inline double kick_drift_avx2(const KickDriftArgs&, int, int) { std::abort(); }
+#endif
+
 #ifdef SALTATION_AVX512_KERNEL
 int sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, DragBins* bins, const BlockSums& sums,
                       double& drift_max);

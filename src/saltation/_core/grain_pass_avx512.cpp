@@ -131,19 +131,6 @@ SALTATION_INLINE __m512d drift_start(const KickDriftArgs& a) {
     return _mm512_set1_pd(a.exact && !a.ref_x ? INFINITY : 0.0);
 }
 
-// cbrt_nonneg (wind.hpp) of each lane, its operations in its order.
-SALTATION_INLINE v8d cbrt_nonneg8(v8d x) {
-    const v8u b = (v8u)x;
-    v8u third = (b >> 2) + (b >> 4);
-    for (int s = 4; s <= 32; s *= 2) third += third >> s;
-    v8d r = (v8d)(0x553EF0FF289DD796ULL - third);
-    for (int step = 0; step < 4; ++step) {
-        const v8d xr = x * r, r2 = r * r, r3 = r * (1.0 / 3.0);
-        r = r3 * (4.0 - xr * r2);
-    }
-    return x * r * r;
-}
-
 // The drag of grains i..i+7 (Eq. 1), as System::prepare_drag and
 // drag_factors: rx = v_x - u(z) and the factor k (a + |v_r|^(2/3))^(3/2)
 // (drag_factor); cell: each grain's wind cell (Wind::cell_of, -1 below h0).
@@ -175,7 +162,8 @@ SALTATION_INLINE Drag8 drag8(const DragArgs& w, int i, __mmask8 in, __mmask8 wan
         u = _mm512_maskz_load_pd(above & wanted, us);
     }
     const v8d rx = (v8d)_mm512_sub_pd(vx, u), y = (v8d)vy, zz = (v8d)vz;
-    const v8d s = (v8d)_mm512_maskz_loadu_pd(in, w.a + i) + cbrt_nonneg8(rx * rx + y * y + zz * zz);
+    const v8d s =
+        (v8d)_mm512_maskz_loadu_pd(in, w.a + i) + cbrt_nonneg_lanes<v8d, v8u>(rx * rx + y * y + zz * zz);
     const v8d factor = (v8d)_mm512_maskz_loadu_pd(in, w.k + i) * s * (v8d)_mm512_sqrt_pd((__m512d)s);
     return {(__m512d)rx, (__m512d)factor, cell};
 }

@@ -90,5 +90,9 @@ KernelFormTimes kernel_form_times(const std::string& isa);
 // switched off (for the test that compares them with the scalar ones).
 bool vector_grain_pass();
 void set_vector_grain_pass(bool on);
+// The grains the kick and drift and the per-grain totals take at a time: 8
+// with an AVX-512 variant, 4 with an AVX2 one (grain_pass.hpp), 1 with the
+// scalar one or when switched off.
+int grain_pass_width();
 
 }  // namespace saltation

@@ -351,14 +351,16 @@ double System::excess_after_drift(bool exact, double m) {
 double System::kick_and_drift() {
     const bool exact = drift_is_exact();
     const KickDriftArgs kd = drift_args(exact);
-    const bool vector = vector_grain_pass();
+    const int width = grain_pass_width();
     double m = 0.0;
 #pragma omp parallel reduction(max : m)
     {
         int lo, hi;
         grain_range(n, thread_id(), num_threads(), lo, hi);
-        if (vector) {
+        if (width == 8) {
             m = kick_drift_avx512(kd, lo, hi);
+        } else if (width == 4) {
+            m = kick_drift_avx2(kd, lo, hi);
         } else {
             kick_range(0.5 * params.dt, lo, hi);
             m = drift_range(lo, hi, exact);
@@ -632,8 +634,9 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
     // With the next step's first half kick, also its drift (grain_pass.hpp).
     const bool drift_exact = kick_next && drift_is_exact();
     const KickDriftArgs drift = drift_args(drift_exact);
-    // The AVX-512 variant sums the grains 8 at a time (grain_pass.hpp).
-    const bool vector_grains = vector_grain_pass();
+    // The AVX-512 and AVX2 variants sum the grains 8 or 4 at a time (grain_pass.hpp).
+    const int width = grain_pass_width();
+    const bool vector_grains = width > 1;
     constexpr int kParts = NeighborList::kPartitions;
     double* part_rows[kParts];
     int part_lo[kParts], part_hi[kParts];
@@ -659,7 +662,7 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
                                params.viscous_damping, params.floor, update_history,
                                kick_h, kick_next, kick_next ? &drift : nullptr,
                                wind_on ? &drag : nullptr, cp.kn, cp.kt, cp.mu, dt, damping_law_, this,
-                               &System::track_hop_of};
+                               &System::track_hop_of, &System::floor_contact_of};
     int64_t overlaps = 0;
     double moved = 0.0;  // the drift's result (kick_and_drift)
     const int64_t pass = ++force_pass_;
@@ -708,8 +711,10 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
             *bin = {binned_cell_.data() + lo, binned_dx_.data() + lo, 0};
         }
         int top = -1;
-        if (vector_grains) {
+        if (width == 8) {
             top = sum_forces_avx512(grains, lo, hi, bin, sums, moved);
+        } else if (width == 4) {
+            top = sum_forces_avx2(grains, lo, hi, bin, sums, moved);
         } else {
             const bool damped = params.viscous_damping != 0.0;
             if (wind_on) {
@@ -783,6 +788,10 @@ void System::advance(int64_t n_steps) {
 }
 
 void System::track_hop_of(void* system, int i) { static_cast<System*>(system)->track_hop(i); }
+
+ContactForce System::floor_contact_of(void* system, int i, double overlap, bool update_history) {
+    return static_cast<System*>(system)->floor_contact(i, overlap, update_history);
+}
 
 double System::wind_velocity_of(const void* system, double z, int cell) {
     return static_cast<const System*>(system)->wind.velocity_in(z, cell);

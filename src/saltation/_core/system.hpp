@@ -138,6 +138,7 @@ private:
     ContactForce floor_contact(int i, double overlap, bool update_history);
     // track_hop as a callback of the vectorised per-grain pass (grain_pass.hpp).
     static void track_hop_of(void* system, int i);
+    static ContactForce floor_contact_of(void* system, int i, double overlap, bool update_history);
     // Wind::velocity_in, the same way (DragArgs).
     static double wind_velocity_of(const void* system, double z, int cell);
     void kick_range(double half_dt, int lo, int hi);
