@@ -2,8 +2,8 @@
 
     python benchmarks/core_rate.py LABEL [--state settled|saltating] [--threads N ...]
                                    [--bed 2644|3000|30000] [--core PATH] [--list-builds]
-                                   [--alternate [--kernels VARIANT ...] [--rounds N]
-                                                [--round-steps S]]
+                                   [--alternate [--kernels VARIANT ...] [--scalar-grain-pass]
+                                                [--rounds N] [--round-steps S]]
 
 settled: the 20 x 8 d_m, delta0 = 15 d_m bed (2 644 grains), poured once and
 cached in beds/, contacts only; --bed 3000 or 30000 takes bench_dem's W1 bed
@@ -26,7 +26,8 @@ variant of --kernels (for instance avx512 avx512_loads; default the one in
 use), alternately in one process, round by round (--rounds, default 6,
 of --round-steps steps, default 2 000; many short rounds, such as 80 of
 300 steps, give a steadier median): this machine's drift disturbs that far
-less than separate runs.
+less than separate runs. --scalar-grain-pass adds each configuration with
+the vector per-grain passes switched off (grain_pass.hpp), after it.
 
 --core PATH loads the core from a built extension module (for instance the
 _core*.so of `pip install --no-deps --target DIR` from a worktree of another
@@ -150,33 +151,39 @@ def list_build_seconds(s, count: int = 200) -> float:
 
 
 def time_alternating(configs, params, st, rho, label, rounds=6, steps=2000):
-    """(pair kernel variant, threads) configurations on one state, alternating:
+    """(pair kernel variant, threads, vector per-grain passes) configurations on one state, alternating:
     each of `rounds` rounds times `steps` steps of every configuration in
     turn (in reverse order every other round), each on a System of its own,
     so that the machine's drift falls on all alike. Prints each one's best
     and median round and its time per step over the first configuration's:
     per round (up to 12 rounds), and their median and quartiles."""
-    systems = []
-    for k, threads in configs:
+    def use(k, threads, vector):
         _core.set_pair_kernel(k)
         _core.set_num_threads(threads)
+        _core.set_vector_grain_pass(vector)
+
+    systems = []
+    for config in configs:
+        use(*config)
         systems.append(system_from_state(params, st, rho))
         systems[-1].advance(1000)
     times = [[] for _ in configs]
     runs = list(zip(configs, systems, times))
     for r in range(rounds):
-        for (k, threads), s, t in runs if r % 2 == 0 else runs[::-1]:
-            _core.set_pair_kernel(k)
-            _core.set_num_threads(threads)
+        for config, s, t in runs if r % 2 == 0 else runs[::-1]:
+            use(*config)
             t0 = time.perf_counter()
             s.advance(steps)
             t.append((time.perf_counter() - t0) / steps / s.n)
     _core.set_pair_kernel("")
-    for (k, threads), t in zip(configs, times):
+    _core.set_vector_grain_pass(True)
+    for (k, threads, vector), t in zip(configs, times):
         ratios, summary = ratio_summary(t, times[0])
         per_round = ": " + " ".join(f"{x:.2f}" for x in ratios) if rounds <= 12 else ""
-        print(f"[{label}] {k}, {threads} thread(s): best {min(t):.3g}, median {statistics.median(t):.3g} "
-              f"s/particle-step; over the first, {summary} of {rounds} rounds{per_round}", flush=True)
+        passes = "" if vector else ", scalar per-grain passes"
+        print(f"[{label}] {k}, {threads} thread(s){passes}: best {min(t):.3g}, median "
+              f"{statistics.median(t):.3g} s/particle-step; over the first, {summary} of {rounds} "
+              f"rounds{per_round}", flush=True)
 
 
 def main():
@@ -194,11 +201,13 @@ def main():
     ap.add_argument("--kernels", nargs="+", metavar="VARIANT",
                     help="with --alternate: these pair kernel variants of this build "
                     "(_core.pair_kernels()); default the one in use")
+    ap.add_argument("--scalar-grain-pass", action="store_true",
+                    help="with --alternate: each configuration also with the scalar per-grain passes")
     ap.add_argument("--bed", type=int, choices=(2644, 3000, 30000), default=2644,
                     help="2644: this script's bed; 3000, 30000: bench_dem's W1 beds (settled only)")
     a = ap.parse_args()
-    if a.kernels and not a.alternate:
-        ap.error("--kernels needs --alternate")
+    if (a.kernels or a.scalar_grain_pass) and not a.alternate:
+        ap.error("--kernels and --scalar-grain-pass need --alternate")
     if a.rounds < 2 or a.round_steps < 1:
         ap.error("--rounds must be at least 2 and --round-steps at least 1")
     rho = SCN.grains.density
@@ -214,7 +223,8 @@ def main():
         params = wind_params()
     if a.alternate:
         kernels = a.kernels or [_core.pair_kernel()]
-        time_alternating([(k, th) for th in a.threads for k in kernels], params, st, rho,
+        vector = (True, False) if a.scalar_grain_pass else (True,)
+        time_alternating([(k, th, v) for th in a.threads for k in kernels for v in vector], params, st, rho,
                          f"{a.label}, {a.state} {a.bed}", a.rounds, a.round_steps)
         return
     for threads in a.threads:
