@@ -129,6 +129,15 @@ struct BlockSums {
 // to bin is appended there; with a.drift, drift_max is set to the drift's
 // result (else left alone). Returns the highest wind cell of a grain (-1:
 // none, or no wind), as System::prepare_drag.
+#ifdef SALTATION_AVX512_KERNEL
+int sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, DragBins* bins, const BlockSums& sums,
+                      double& drift_max);
+#else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
+inline int sum_forces_avx512(const GrainPassArgs&, int, int, DragBins*, const BlockSums&, double&) {
+    std::abort();
+}
+#endif
+
 // The same 4 grains at a time with AVX2 (grain_pass_avx2.cpp), its floor
 // contacts and hop tracking called back one grain at a time.
 #ifdef SALTATION_AVX2_KERNEL
@@ -140,15 +149,6 @@ inline int sum_forces_avx2(const GrainPassArgs&, int, int, DragBins*, const Bloc
     std::abort();
 }
 inline double kick_drift_avx2(const KickDriftArgs&, int, int) { std::abort(); }
-#endif
-
-#ifdef SALTATION_AVX512_KERNEL
-int sum_forces_avx512(const GrainPassArgs& a, int lo, int hi, DragBins* bins, const BlockSums& sums,
-                      double& drift_max);
-#else  // not built here (CMakeLists.txt); vector_grain_pass() is false, so never called
-inline int sum_forces_avx512(const GrainPassArgs&, int, int, DragBins*, const BlockSums&, double&) {
-    std::abort();
-}
 #endif
 
 }  // namespace saltation

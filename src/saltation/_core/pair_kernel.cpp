@@ -5,7 +5,6 @@
 #include <stdexcept>
 
 #include "aligned.hpp"
-
 #include "pair_kernel_loop.hpp"
 
 namespace saltation {
@@ -210,13 +209,13 @@ bool vector_grains_allowed = true;
 
 void set_vector_grain_pass(bool on) { vector_grains_allowed = on; }
 
-bool vector_grain_pass() { return vector_grains_allowed && std::strncmp(chosen->name, "avx512", 6) == 0; }
-
 int grain_pass_width() {
     if (!vector_grains_allowed) return 1;
     if (std::strncmp(chosen->name, "avx512", 6) == 0) return 8;
     return std::strncmp(chosen->name, "avx2", 4) == 0 ? 4 : 1;
 }
+
+bool vector_grain_pass() { return grain_pass_width() == 8; }
 
 void set_pair_kernel_variant(const std::string& name) {
     const Variant* v = name.empty() ? default_choice : find_variant(name);

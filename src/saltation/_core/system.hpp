@@ -136,7 +136,8 @@ private:
     void sum_forces(int lo, int hi, bool update_history, double kick_h, bool kick_next, DragBins* bins,
                     const BlockSums& sums);
     ContactForce floor_contact(int i, double overlap, bool update_history);
-    // track_hop as a callback of the vectorised per-grain pass (grain_pass.hpp).
+    // track_hop and floor_contact as callbacks of the vectorised per-grain
+    // passes (grain_pass.hpp).
     static void track_hop_of(void* system, int i);
     static ContactForce floor_contact_of(void* system, int i, double overlap, bool update_history);
     // Wind::velocity_in, the same way (DragArgs).
