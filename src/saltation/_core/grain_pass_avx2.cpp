@@ -141,16 +141,14 @@ SALTATION_INLINE double lane_max(v4d m) {
 }
 
 // The drag of grains i..i+3 (Eq. 1), as System::prepare_drag and
-// drag_factors: rx = v_x - u(z) and the factor k (a + |v_r|^(2/3))^(3/2)
-// (drag_factor); cell: each grain's wind cell (Wind::cell_of, -1 below h0)
-// for the lanes in `in`. u(z) comes back from System for the lanes in
-// `wanted` above h0.
-struct Drag4 {
-    v4d rx, factor;
+// drag_factors, in two steps. First the wind there: each grain's wind cell
+// (Wind::cell_of, -1 below h0) for the lanes in `in`, and u(z), which comes
+// back from System for the lanes in `wanted` above h0 (0 elsewhere).
+struct Wind4 {
+    v4d u;
     __m128i cell;
 };
-SALTATION_INLINE Drag4 drag4(const DragArgs& w, int i, int count, unsigned in, unsigned wanted, v4d z, v4d vx,
-                             v4d vy, v4d vz) {
+SALTATION_INLINE Wind4 wind4(const DragArgs& w, unsigned in, unsigned wanted, v4d z) {
     const v4d zr = z - w.h0;
     const unsigned above = in & gt(zr, v4d{});
     v4d u{};
@@ -165,9 +163,13 @@ SALTATION_INLINE Drag4 drag4(const DragArgs& w, int i, int count, unsigned in, u
         }
         cell = _mm_load_si128((const __m128i*)cells);
     }
-    const v4d rx = vx - u;
+    return {u, cell};
+}
+// Then, from v_r = (rx, vy, vz) with rx = v_x - u, the factor
+// k (a + |v_r|^(2/3))^(3/2) (drag_factor).
+SALTATION_INLINE v4d drag_factor4(const DragArgs& w, int i, int count, v4d rx, v4d vy, v4d vz) {
     const v4d s = load(w.a + i, count) + cbrt_nonneg_lanes<v4d, v4u>(rx * rx + vy * vy + vz * vz);
-    return {rx, load(w.k + i, count) * s * (v4d)_mm256_sqrt_pd((__m256d)s), cell};
+    return load(w.k + i, count) * s * (v4d)_mm256_sqrt_pd((__m256d)s);
 }
 }  // namespace
 
@@ -198,10 +200,39 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
     uintptr_t row_base[kMaxRowPartitions] = {};
     for (int p = 0; p < a.partitions; ++p)
         row_base[p] = (uintptr_t)a.rows[p] - sizeof(double) * kRowWidth * (uintptr_t)a.lo[p];
+    // The drag of a block's grains (grain g at g % kSumBlock), found before
+    // the block's other work, in two loops: the factor's chain (the cube
+    // root's Newton steps, a square root) is long, and the grains' chains
+    // overlap only in a loop as short as the second, with no branch to
+    // mispredict (the wind's, at the bed's surface, are in the first).
+    // Nothing of the block's other work changes z or v of a grain before
+    // its own group.
+    alignas(32) double drag_rx[kSumBlock], drag_factor[kSumBlock];
+    alignas(16) int32_t drag_cell[kSumBlock];
     for (int i = lo; i < hi; i += 4) {
         const int count = hi - i < 4 ? hi - i : 4;
         const int half = (i >> 2) & 1;  // (i / 4) % 2, i >= 0
-        if (i > lo && i % kSumBlock == 0) end_block(i / kSumBlock - 1);
+        if (i % kSumBlock == 0) {  // lo is a multiple of kSumBlock (grain_pass.hpp)
+            if (i > lo) end_block(i / kSumBlock - 1);
+            if (a.wind) {
+                const DragArgs& w = *a.wind;
+                const int end = hi - i < kSumBlock ? hi : i + kSumBlock;
+                for (int g = i; g < end; g += 4) {  // u, for now in drag_rx
+                    const int n = end - g < 4 ? end - g : 4;
+                    const unsigned in = bits_below(n), mobile = in & ~nonzero_bytes(a.frozen + g, n);
+                    const Wind4 w4 = wind4(w, in, mobile, load(a.z + g, n));
+                    _mm256_store_pd(drag_rx + g - i, (__m256d)w4.u);
+                    _mm_store_si128((__m128i*)(drag_cell + g - i), w4.cell);
+                }
+                for (int g = i; g < end; g += 4) {
+                    const int n = end - g < 4 ? end - g : 4;
+                    const v4d rx = load(a.vx + g, n) - (v4d)_mm256_load_pd(drag_rx + g - i);
+                    const v4d factor = drag_factor4(w, g, n, rx, load(a.vy + g, n), load(a.vz + g, n));
+                    _mm256_store_pd(drag_rx + g - i, (__m256d)rx);
+                    _mm256_store_pd(drag_factor + g - i, (__m256d)factor);
+                }
+            }
+        }
         if (i >= cover.next) cover = row_cover(a, i);
         const bool same_cover = i + count <= cover.next;  // the same partitions for the whole group
         // The pair sums: each lane's rows, zeroed once read, in partition
@@ -265,21 +296,21 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
         }
         if (a.wind) {
             // Eq. 1: F = -(pi d^2/8) rho_f C_d |v_r| v_r, v_r = v - u(z) x
-            const Drag4 d4 = drag4(*a.wind, i, count, in, mobile, load(a.z + i, count), vx, vy, vz);
-            top = _mm_max_epi32(top, d4.cell);
-            const v4d dx = -d4.factor * d4.rx;
+            const int b = i % kSumBlock;
+            const v4d rx = (v4d)_mm256_load_pd(drag_rx + b), factor = (v4d)_mm256_load_pd(drag_factor + b);
+            const __m128i cell = _mm_load_si128((const __m128i*)(drag_cell + b));
+            top = _mm_max_epi32(top, cell);
+            const v4d dx = -factor * rx;
             f[0] += dx;
-            f[1] -= d4.factor * vy;
-            f[2] -= d4.factor * vz;
+            f[1] -= factor * vy;
+            f[2] -= factor * vz;
             drag[half] = move ? drag[half] + dx : drag[half];
             const unsigned binned =
-                mobile & (unsigned)_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(d4.cell, _mm_set1_epi32(-1))));
+                mobile & (unsigned)_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(cell, _mm_set1_epi32(-1))));
             if (bins && binned) {  // in grain order, as the scalar pass appends them
-                alignas(16) int32_t cells[4];
-                _mm_store_si128((__m128i*)cells, d4.cell);
                 for (unsigned m = binned; m; m &= m - 1) {
                     const int l = __builtin_ctz(m);
-                    bin.cell[bin.count] = cells[l];
+                    bin.cell[bin.count] = drag_cell[b + l];
                     bin.dx[bin.count++] = dx[l];
                 }
             }
