@@ -59,6 +59,38 @@ def test_gather_and_load_forms_give_the_same_trajectory_to_the_bit(isa):
         np.testing.assert_array_equal(a, b)
 
 
+
+@pytest.mark.parametrize("variant", _core.pair_kernels())
+def test_a_pair_gives_the_same_forces_to_the_bit_with_its_grains_swapped(variant):
+    """Newton's third law under relabelling: a pair stored as (i, j) or as
+    (j, i) has the same law evaluated with d, v_ij and the history negated,
+    which every operation of it carries exactly, so the forces on both
+    grains, and their spins, are the same to the bit over a few steps of
+    sliding and sticking. R_i w_i + R_j w_j is the one sum whose terms
+    change places; a multiply-add fused into it rounds the two orders
+    differently (6.8e-14 of the largest force after 5 steps, AVX2)."""
+    _core.set_pair_kernel(variant)
+    try:
+        rng = np.random.default_rng(1)
+        L = 10 * D_M
+        p = params(L, L, L, e=0.9, mu=0.02, dt=1e-6, floor=False)
+        for trial in range(50):
+            u = rng.normal(size=3)
+            u /= np.linalg.norm(u)
+            diam = rng.uniform(0.9, 1.1, 2) * D_M
+            pos = 5 * D_M + np.outer([1, -1], 0.25 * 0.995 * diam.sum() * u)
+            vel = rng.normal(0, 0.01, (2, 3)) + np.outer([-0.05, 0.05], u)  # approaching
+            omega = rng.normal(0, 2000, (2, 3))
+            a = system(p, pos, diam, vel=vel, omega=omega)
+            b = system(p, pos[::-1], diam[::-1], vel=vel[::-1], omega=omega[::-1])
+            a.advance(5)
+            b.advance(5)
+            assert a.overlapping_pairs == 1, trial
+            np.testing.assert_array_equal(a.forces, b.forces[::-1])
+            np.testing.assert_array_equal(a.angular_velocities, b.angular_velocities[::-1])
+    finally:
+        _core.set_pair_kernel("")
+
 def test_start_up_choice_is_a_form_of_the_widest_kernel():
     widest = _core.pair_kernels()[0]
     _core.set_pair_kernel("")

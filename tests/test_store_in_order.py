@@ -38,10 +38,14 @@ def test_reordered_system_goes_on_as_before(rough_bed):
     """A random order: the getters still list the grains in their own order,
     bit for bit, and the contacts keep their tangential springs. Over the
     next 1 000 steps the two runs differ by rounding alone, as the pair
-    sums come in another order. Measured, relative to the largest force:
-    2e-16 after one step, 1.5e-9 after 1 000, and the positions then
-    1.5e-18 m apart. A history carried with the wrong sign changes the
-    forces by 0.49 of the largest at the next step; one left behind, by 1.6."""
+    sums come in another order. Measured, relative to the largest force,
+    with the AVX2 kernel: 4e-16 after one step, 1.5e-8 after 1 000, and the
+    positions then 1.2e-17 m apart (the scalar kernel: 7e-15, positions
+    the same to the bit). It jumps to 1e-11 at the third step, at a
+    contact with a frozen grain that has just formed: its overlap, 1.4e-9
+    m, is the difference of two lengths of 2e-4 m, so a last bit of either
+    moves its force by 1e-10. A history carried with the wrong sign changes
+    the forces by 0.49 of the largest at the next step; one left behind, by 1.6."""
     bed, params = rough_bed
     a, b = sheared(bed, params), sheared(bed, params)
     assert a.overlapping_pairs > a.n  # a packed bed: many contacts

@@ -125,36 +125,29 @@ SALTATION_INLINE typename L::T rotation_scale(const Vec3T<typename L::T>& n, con
     return L::select(L::gt(pp, zero), xi2 * L::rsqrt(xi2 * pp), zero);
 }
 
-// n: unit normal from j to i; overlap > 0 (m); vr = v_i - v_j (m/s);
-// wr = R_i w_i + R_j w_j (m/s, vector);
-// xi: tangential displacement history (m) before this evaluation;
-// s: rotation_scale(n, xi0), which a vector kernel may compute its own way
-// (pair_kernel_loop.hpp).
+// The contact law from the contact's kinematics: n, the unit normal from j
+// to i; overlap > 0 (m); vnn = v_ij.n (m/s); vt, the relative tangential
+// velocity at the contact point (m/s); p = xi0 - (xi0.n) n, the history
+// before this evaluation (m) without its normal part; s: rotation_scale(n,
+// xi0). contact_force_lanes below finds those from n; a vector kernel may
+// find them its own way (pair_kernel_loop.hpp).
 //
 // Written without branches (every condition is a select), so that one
 // evaluation can run on a vector of contacts (pair_kernel_avx512.cpp); the
 // floor contact uses it on one grain at a time (contact_force below).
 template <class L>
-SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
-    const Vec3T<typename L::T>& n, typename L::T overlap, const Vec3T<typename L::T>& vr,
-    const Vec3T<typename L::T>& wr, double kn, double kt, double mu,
-    const DampingT<typename L::T>& c, double dt, const Vec3T<typename L::T>& xi0, typename L::T s) {
+SALTATION_INLINE ContactForceT<typename L::T> contact_force_of(
+    const Vec3T<typename L::T>& n, typename L::T overlap, typename L::T vnn, const Vec3T<typename L::T>& vt,
+    const Vec3T<typename L::T>& p, double kn, double kt, double mu, const DampingT<typename L::T>& c,
+    double dt, typename L::T s) {
     using T = typename L::T;
-    const T zero = L::splat(0.0), one = L::splat(1.0);
+    const T one = L::splat(1.0);
     // SI Eq. 3: normal spring-dashpot on the normal relative velocity.
-    const T vnn = dot(vr, n);
     const T fn_mag = kn * overlap - c.cn * vnn;
 
-    // Relative tangential velocity at the contact point, rotation included:
-    // v_t = v_ij - v_n - (R_i w_i + R_j w_j) x n.
-    const Vec3T<T> wxn = cross(wr, n);
-    const Vec3T<T> vt{vr.x - vnn * n.x - wxn.x, vr.y - vnn * n.y - wxn.y, vr.z - vnn * n.z - wxn.z};
-
-    // Keep the stored displacement in the current tangent plane: remove its
-    // normal part p = xi - (xi.n) n and restore its magnitude (a rotation,
-    // DESIGN §2.2): xi <- p s with s = |xi| / |p| (rotation_scale).
-    const T xin = dot(xi0, n);
-    const Vec3T<T> p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
+    // Keep the stored displacement in the current tangent plane: its normal
+    // part removed (p) and its magnitude restored (a rotation, DESIGN §2.2):
+    // xi <- p s with s = |xi| / |p| (rotation_scale), then advanced by v_t dt.
     const Vec3T<T> xi{p.x * s + vt.x * dt, p.y * s + vt.y * dt, p.z * s + vt.z * dt};
 
     // SI Eq. 4 (LAMMPS form): F_t = -k_t xi - c_t v_t, capped at mu |F_n|.
@@ -174,6 +167,24 @@ SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
                   L::select(sliding, xi_slide.z, xi.z)};
     }
     return {{fn_mag * n.x + ft.x, fn_mag * n.y + ft.y, fn_mag * n.z + ft.z}, cross(n, ft), xi_new};
+}
+
+// The same from vr = v_i - v_j (m/s), wr = R_i w_i + R_j w_j (m/s, vector)
+// and xi0, the tangential displacement history (m) before this evaluation.
+template <class L>
+SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
+    const Vec3T<typename L::T>& n, typename L::T overlap, const Vec3T<typename L::T>& vr,
+    const Vec3T<typename L::T>& wr, double kn, double kt, double mu,
+    const DampingT<typename L::T>& c, double dt, const Vec3T<typename L::T>& xi0, typename L::T s) {
+    using T = typename L::T;
+    const T vnn = dot(vr, n);
+    // Relative tangential velocity at the contact point, rotation included:
+    // v_t = v_ij - v_n - (R_i w_i + R_j w_j) x n.
+    const Vec3T<T> wxn = cross(wr, n);
+    const Vec3T<T> vt{vr.x - vnn * n.x - wxn.x, vr.y - vnn * n.y - wxn.y, vr.z - vnn * n.z - wxn.z};
+    const T xin = dot(xi0, n);
+    const Vec3T<T> p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
+    return contact_force_of<L>(n, overlap, vnn, vt, p, kn, kt, mu, c, dt, s);
 }
 
 // The contact law for one contact.

@@ -21,6 +21,7 @@ namespace {
 struct ScalarRowLanes : ScalarLanes {
     static constexpr int W = 1;
     static constexpr bool kOneDivision = false;  // pair_rows
+    static constexpr bool kKinematicsFromSeparation = false;
     using I = int32_t;
     using O = I;
     static I load_index(const int32_t* p, int) { return *p; }

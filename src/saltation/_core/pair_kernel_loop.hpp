@@ -22,6 +22,11 @@
 //                                                   rotation_scale by L::sqrt
 //                                                   and one division (pair_rows),
 //                                                   not two L::rsqrt
+//   bool kKinematicsFromSeparation                  v_ij.n, w x n and xi.n as
+//                                                   1/r times products with the
+//                                                   separation d, which need not
+//                                                   wait for 1/r (pair_rows), not
+//                                                   as products with n
 // where add_rows adds v to row i and its Newton III mirror to row j (rows
 // starts at grain `first`), lane by lane in entry order. Lanes past `count`
 // (the end of the range) are never stored.
@@ -114,6 +119,8 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
         const auto gi = [&](const double* base) { return L::gather_owners(base, own); };
         const Separation<L> s = separation<L>(a, gi, j);
         const Vec3T<T> xi0{load(a.history_in), load(a.history_in + e), load(a.history_in + 2 * e)};
+        const Vec3T<T> d{s.dx, s.dy, s.dz};
+        const T xd = dot(xi0, d);
         T rinv, scale;  // 1/r and rotation_scale
         if constexpr (L::kOneDivision) {
             // Both from one division, not two 1/sqrt that wait on each other
@@ -122,7 +129,6 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
             // inv = 1/(r Z) gives 1/r = Z inv and s = |xi|/|p| = sqrt(X) r2 inv,
             // so 1/r waits on sqrt(r2) alone, and sqrt(X) on nothing but the
             // divider (docs/benchmarks/README.md, items 22 and 24).
-            const T xd = dot(xi0, Vec3T<T>{s.dx, s.dy, s.dz});
             const T xi2 = dot(xi0, xi0);
             const T zz = xi2 * s.r2 - xd * xd;
             const T big_x = xi2 * zz;
@@ -139,12 +145,35 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
         if constexpr (!L::kOneDivision) scale = rotation_scale<L>(nrm, xi0);
         const Vec3T<T> vr{gi(a.vx) - L::gather(a.vx, j), gi(a.vy) - L::gather(a.vy, j),
                           gi(a.vz) - L::gather(a.vz, j)};
-        const Vec3T<T> wr{s.ri * gi(a.wx) + s.rj * L::gather(a.wx, j),
-                          s.ri * gi(a.wy) + s.rj * L::gather(a.wy, j),
-                          s.ri * gi(a.wz) + s.rj * L::gather(a.wz, j)};
+        // Each product rounded before the sum, never fused into it: with
+        // i and j swapped the sum is the same to the bit, and so is the
+        // whole law, negated (test_pair_kernel.py).
+        const auto rounded = [](T v) {
+            asm("" : "+x"(v));
+            return v;
+        };
+        const Vec3T<T> wr{rounded(s.ri * gi(a.wx)) + rounded(s.rj * L::gather(a.wx, j)),
+                          rounded(s.ri * gi(a.wy)) + rounded(s.rj * L::gather(a.wy, j)),
+                          rounded(s.ri * gi(a.wz)) + rounded(s.rj * L::gather(a.wz, j))};
         const T c = load(a.pair_coef);
-        const ContactForceT<T> cf = contact_force_lanes<L>(
-            nrm, s.rsum - r, vr, wr, a.kn, a.kt, a.mu, {a.cn_scale * c, a.ct_scale * c}, a.dt, xi0, scale);
+        const DampingT<T> damping{a.cn_scale * c, a.ct_scale * c};
+        ContactForceT<T> cf;
+        if constexpr (L::kKinematicsFromSeparation) {
+            // v_ij.n, w x n and xi.n as q (v_ij.d), q (w x d) and q (xi.d),
+            // q = 1/r: their products need not wait for the division, which
+            // shortens each vector's chain of dependent operations (items 16
+            // and 30 of docs/benchmarks/README.md). The same law, rounded
+            // differently (test_pair_kernel.py).
+            const T vnn = dot(vr, d) * rinv;
+            const Vec3T<T> wxd = cross(wr, d);
+            const Vec3T<T> vt{vr.x - wxd.x * rinv - vnn * nrm.x, vr.y - wxd.y * rinv - vnn * nrm.y,
+                              vr.z - wxd.z * rinv - vnn * nrm.z};
+            const T xin = xd * rinv;
+            const Vec3T<T> p{xi0.x - xin * nrm.x, xi0.y - xin * nrm.y, xi0.z - xin * nrm.z};
+            cf = contact_force_of<L>(nrm, s.rsum - r, vnn, vt, p, a.kn, a.kt, a.mu, damping, a.dt, scale);
+        } else {
+            cf = contact_force_lanes<L>(nrm, s.rsum - r, vr, wr, a.kn, a.kt, a.mu, damping, a.dt, xi0, scale);
+        }
         // A pair that does not overlap exerts nothing and forgets its history.
         const typename L::M touch = s.touch;
         overlapping += L::count_true(touch, count);
