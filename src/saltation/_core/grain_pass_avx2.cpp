@@ -204,9 +204,9 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
     // the block's other work, in two loops: the factor's chain (the cube
     // root's Newton steps, a square root) is long, and the grains' chains
     // overlap only in a loop as short as the second, with no branch to
-    // mispredict (the wind's, at the bed's surface, are in the first).
-    // Nothing of the block's other work changes z or v of a grain before
-    // its own group.
+    // mispredict (the wind's, at the bed's surface, are in the first):
+    // docs/benchmarks/README.md, item 30. Nothing of the block's other work
+    // changes z or v of a grain before its own group.
     alignas(32) double drag_rx[kSumBlock], drag_factor[kSumBlock];
     alignas(16) int32_t drag_cell[kSumBlock];
     for (int i = lo; i < hi; i += 4) {

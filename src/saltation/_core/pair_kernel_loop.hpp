@@ -161,7 +161,7 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
         if constexpr (L::kKinematicsFromSeparation) {
             // v_ij.n, w x n and xi.n as q (v_ij.d), q (w x d) and q (xi.d),
             // q = 1/r: their products need not wait for the division, which
-            // shortens each vector's chain of dependent operations (items 16
+            // shortens each vector's chain of dependent operations (items 23
             // and 30 of docs/benchmarks/README.md). The same law, rounded
             // differently (test_pair_kernel.py).
             const T vnn = dot(vr, d) * rinv;
