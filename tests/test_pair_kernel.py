@@ -59,7 +59,6 @@ def test_gather_and_load_forms_give_the_same_trajectory_to_the_bit(isa):
         np.testing.assert_array_equal(a, b)
 
 
-
 @pytest.mark.parametrize("variant", _core.pair_kernels())
 def test_a_pair_gives_the_same_forces_to_the_bit_with_its_grains_swapped(variant):
     """Newton's third law under relabelling: a pair stored as (i, j) or as
@@ -90,6 +89,7 @@ def test_a_pair_gives_the_same_forces_to_the_bit_with_its_grains_swapped(variant
             np.testing.assert_array_equal(a.angular_velocities, b.angular_velocities[::-1])
     finally:
         _core.set_pair_kernel("")
+
 
 def test_start_up_choice_is_a_form_of_the_widest_kernel():
     widest = _core.pair_kernels()[0]

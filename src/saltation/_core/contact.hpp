@@ -22,6 +22,19 @@
 
 namespace saltation {
 
+// v, rounded where it stands: the compiler may not fuse the operation that
+// made it into a multiply-add with the one that uses it (an empty asm that
+// the value passes through, in a floating-point or vector register).
+template <class T>
+SALTATION_INLINE T rounded(T v) {
+#if defined(__x86_64__) || defined(__i386__)
+    asm("" : "+x"(v));
+#elif defined(__aarch64__)
+    asm("" : "+w"(v));
+#endif
+    return v;
+}
+
 // Lane types for the contact law. The law below is written once, as a
 // template over a "lanes" type L: L::T is one double per lane (double itself
 // for the scalar floor contact, a SIMD vector in pair_kernel_avx512.cpp),

@@ -148,10 +148,6 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
         // Each product rounded before the sum, never fused into it: with
         // i and j swapped the sum is the same to the bit, and so is the
         // whole law, negated (test_pair_kernel.py).
-        const auto rounded = [](T v) {
-            asm("" : "+x"(v));
-            return v;
-        };
         const Vec3T<T> wr{rounded(s.ri * gi(a.wx)) + rounded(s.rj * L::gather(a.wx, j)),
                           rounded(s.ri * gi(a.wy)) + rounded(s.rj * L::gather(a.wy, j)),
                           rounded(s.ri * gi(a.wz)) + rounded(s.rj * L::gather(a.wz, j))};
