@@ -67,7 +67,7 @@ def test_a_pair_gives_the_same_forces_to_the_bit_with_its_grains_swapped(variant
     grains, and their spins, are the same to the bit over a few steps of
     sliding and sticking. R_i w_i + R_j w_j is the one sum whose terms
     change places; a multiply-add fused into it rounds the two orders
-    differently (6.8e-14 of the largest force after 5 steps, AVX2)."""
+    differently (AVX2: 7.0e-14 of the largest force after these 5 steps)."""
     _core.set_pair_kernel(variant)
     try:
         rng = np.random.default_rng(1)
