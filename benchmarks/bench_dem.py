@@ -33,9 +33,10 @@ speed drifts by up to 2x over minutes, and rows timed one after another
 inherited that drift): in each round every saltation row, then LAMMPS's W1
 runs, so that a LAMMPS / saltation ratio compares times taken minutes
 apart at most. LAMMPS's W2 runs, 13-28 times slower than saltation's, run
-in the first round only. Prints a Markdown table, with the W1 ratio of each
-round and their median under it, and writes it with machine details to
---out.
+in the first round only. Prints a Markdown table, with the LAMMPS / saltation
+W1 ratio of each round and their median under it, then W2 feedback over W1
+lammps-damping (same bed and threads) in each round, and writes it with
+machine details to --out.
 """
 
 import argparse
@@ -259,6 +260,16 @@ def main():
         lines.append("W1 lammps-damping, LAMMPS / saltation in each round (each pair timed minutes apart at most):")
         lines.append("")
         lines.extend(f"- {line}" for line in per_round)
+    lines.append("")
+    lines.append("W2 feedback / W1 lammps-damping on the same bed and threads, in each round (timed seconds apart):")
+    lines.append("")
+    round_times = {(lab, th, nm): rounds for lab, _, nm, th, *_, rounds in rows}
+    for (lab, th, nm), w2 in round_times.items():
+        w1 = round_times.get((lab, th, "W1 lammps-damping"))
+        if nm == "W2 feedback" and w1:
+            ratios = [x / y for x, y in zip(w2, w1)]
+            lines.append(f"- {lab}, {th} thread(s): " + ", ".join(f"{r:.2f}" for r in ratios)
+                         + f" (median {np.median(ratios):.2f}; of the best rounds {min(w2) / min(w1):.2f})")
     paper_steps = 15.0 / dt
     best = min(o for lab, _, nm, th, o, *_ in rows if lab == "30000" and nm == "W2 feedback")
     lines.append("")

@@ -91,6 +91,39 @@ def test_a_pair_gives_the_same_forces_to_the_bit_with_its_grains_swapped(variant
         _core.set_pair_kernel("")
 
 
+@pytest.mark.parametrize("variant", _core.pair_kernels())
+def test_what_a_vector_did_at_the_last_step_changes_no_force(variant):
+    """A vector kernel may take the Coulomb cap's branch on whether the
+    vector slid at the last step (PairKernelArgs::slid) rather than on the
+    law's late result, and a System loaded from a state starts expecting
+    no vector to slide. So a System that goes on from the state of a
+    packing full of sliding contacts, and one loaded afresh from that
+    state, differ in every expectation that is right for the first and
+    wrong for the second; they must still go on to the bit alike."""
+    _core.set_pair_kernel(variant)
+    try:
+        rng = np.random.default_rng(5)
+        L = 6 * D_M
+        p = params(L, L, L, e=0.9, mu=0.05, dt=1e-6, floor=True)
+        n = 150
+        pos = rng.uniform(0.5 * D_M, L - 0.5 * D_M, (n, 3))
+        diam = rng.uniform(0.8, 1.2, n) * D_M
+        a = system(p, pos, diam, vel=rng.normal(0, 0.1, (n, 3)), omega=rng.normal(0, 2000, (n, 3)))
+        a.advance(3)
+        st = a.get_state()
+        # the one-pass kernel, the one that expects (system.cpp: two_pass)
+        assert a.overlapping_pairs > 0.6 * len(st["nl_index"])
+        b = system(p, pos, diam)
+        b.set_state(**st)
+        a.advance(5)
+        b.advance(5)
+        np.testing.assert_array_equal(a.forces, b.forces)
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.angular_velocities, b.angular_velocities)
+    finally:
+        _core.set_pair_kernel("")
+
+
 def test_start_up_choice_is_a_form_of_the_widest_kernel():
     widest = _core.pair_kernels()[0]
     _core.set_pair_kernel("")

@@ -16,8 +16,10 @@
 // (drag_kernel.cpp).
 #if defined(__GNUC__)
 #define SALTATION_INLINE inline __attribute__((always_inline))
+#define SALTATION_INLINE_LAMBDA __attribute__((always_inline))
 #else
 #define SALTATION_INLINE inline
+#define SALTATION_INLINE_LAMBDA
 #endif
 
 namespace saltation {
@@ -138,22 +140,55 @@ SALTATION_INLINE typename L::T rotation_scale(const Vec3T<typename L::T>& n, con
     return L::select(L::gt(pp, zero), xi2 * L::rsqrt(xi2 * pp), zero);
 }
 
-// The contact law from the contact's kinematics: n, the unit normal from j
-// to i; overlap > 0 (m); vnn = v_ij.n (m/s); vt, the relative tangential
+// A contact's kinematics: vnn = v_ij.n (m/s); vt, the relative tangential
 // velocity at the contact point (m/s); p = xi0 - (xi0.n) n, the history
-// before this evaluation (m) without its normal part; s: rotation_scale(n,
-// xi0). contact_force_lanes below finds those from n; a vector kernel may
-// find them its own way (pair_kernel_loop.hpp).
+// before this evaluation (m) without its normal part.
+template <class T>
+struct KinematicsT {
+    T vnn;
+    Vec3T<T> vt, p;
+};
+
+// Those from n, the unit normal from j to i, vr = v_i - v_j (m/s), wr =
+// R_i w_i + R_j w_j (m/s, vector) and xi0, the tangential displacement
+// history (m) before this evaluation. A vector kernel may find them its own
+// way (pair_kernel_loop.hpp).
+template <class L>
+SALTATION_INLINE KinematicsT<typename L::T> kinematics_of(const Vec3T<typename L::T>& n,
+                                                         const Vec3T<typename L::T>& vr,
+                                                         const Vec3T<typename L::T>& wr,
+                                                         const Vec3T<typename L::T>& xi0) {
+    using T = typename L::T;
+    const T vnn = dot(vr, n);
+    // Relative tangential velocity at the contact point, rotation included:
+    // v_t = v_ij - v_n - (R_i w_i + R_j w_j) x n.
+    const Vec3T<T> wxn = cross(wr, n);
+    const Vec3T<T> vt{vr.x - vnn * n.x - wxn.x, vr.y - vnn * n.y - wxn.y, vr.z - vnn * n.z - wxn.z};
+    const T xin = dot(xi0, n);
+    return {vnn, vt, {xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z}};
+}
+
+// The contact law from n, the unit normal from j to i; overlap > 0 (m); the
+// contact's kinematics k; s: rotation_scale(n, xi0).
 //
 // Written without branches (every condition is a select), so that one
-// evaluation can run on a vector of contacts (pair_kernel_avx512.cpp); the
-// floor contact uses it on one grain at a time (contact_force below).
+// evaluation can run on a vector of contacts (pair_kernel_loop.hpp), but
+// for the Coulomb cap's: most contacts of a bed stick, and an evaluation
+// in which no lane slides skips it. That branch resolves only at the end
+// of the evaluation's chain; with expect_sliding the cap is computed
+// without waiting for it (a lane that does not slide has cap 1: the same
+// result either way). If slides is not null, *slides tells whether any
+// lane slid. The floor contact uses the law on one grain at a time
+// (contact_force below).
 template <class L>
 SALTATION_INLINE ContactForceT<typename L::T> contact_force_of(
-    const Vec3T<typename L::T>& n, typename L::T overlap, typename L::T vnn, const Vec3T<typename L::T>& vt,
-    const Vec3T<typename L::T>& p, double kn, double kt, double mu, const DampingT<typename L::T>& c,
-    double dt, typename L::T s) {
+    const Vec3T<typename L::T>& n, typename L::T overlap, const KinematicsT<typename L::T>& k, double kn,
+    double kt, double mu, const DampingT<typename L::T>& c, double dt, typename L::T s,
+    bool expect_sliding = false, bool* slides = nullptr) {
     using T = typename L::T;
+    const T vnn = k.vnn;
+    const Vec3T<T>& vt = k.vt;
+    const Vec3T<T>& p = k.p;
     const T one = L::splat(1.0);
     // SI Eq. 3: normal spring-dashpot on the normal relative velocity.
     const T fn_mag = kn * overlap - c.cn * vnn;
@@ -169,7 +204,9 @@ SALTATION_INLINE ContactForceT<typename L::T> contact_force_of(
     const T ft_max = mu * L::abs(fn_mag);
     const typename L::M sliding = L::gt(ft2, ft_max * ft_max);
     Vec3T<T> xi_new = xi;
-    if (L::any(sliding)) {  // most contacts of a bed stick: skip this when none slides
+    const bool some_slide = L::any(sliding);
+    if (slides) *slides = some_slide;
+    const auto cap_ft = [&] {
         const T cap = L::select(sliding, ft_max * L::rsqrt(ft2), one);
         ft = {ft.x * cap, ft.y * cap, ft.z * cap};
         // Coulomb sliding: reset the history to match the capped force.
@@ -178,26 +215,21 @@ SALTATION_INLINE ContactForceT<typename L::T> contact_force_of(
                                 -(ft.z + c.ct * vt.z) * inv_kt};
         xi_new = {L::select(sliding, xi_slide.x, xi.x), L::select(sliding, xi_slide.y, xi.y),
                   L::select(sliding, xi_slide.z, xi.z)};
-    }
+    };
+    // Two branches, not one on (expect_sliding || some_slide): the first
+    // resolves as soon as expect_sliding is known.
+    if (expect_sliding) cap_ft();
+    else if (some_slide) cap_ft();
     return {{fn_mag * n.x + ft.x, fn_mag * n.y + ft.y, fn_mag * n.z + ft.z}, cross(n, ft), xi_new};
 }
 
-// The same from vr = v_i - v_j (m/s), wr = R_i w_i + R_j w_j (m/s, vector)
-// and xi0, the tangential displacement history (m) before this evaluation.
+// The same from vr, wr and xi0 (kinematics_of).
 template <class L>
 SALTATION_INLINE ContactForceT<typename L::T> contact_force_lanes(
     const Vec3T<typename L::T>& n, typename L::T overlap, const Vec3T<typename L::T>& vr,
     const Vec3T<typename L::T>& wr, double kn, double kt, double mu,
     const DampingT<typename L::T>& c, double dt, const Vec3T<typename L::T>& xi0, typename L::T s) {
-    using T = typename L::T;
-    const T vnn = dot(vr, n);
-    // Relative tangential velocity at the contact point, rotation included:
-    // v_t = v_ij - v_n - (R_i w_i + R_j w_j) x n.
-    const Vec3T<T> wxn = cross(wr, n);
-    const Vec3T<T> vt{vr.x - vnn * n.x - wxn.x, vr.y - vnn * n.y - wxn.y, vr.z - vnn * n.z - wxn.z};
-    const T xin = dot(xi0, n);
-    const Vec3T<T> p{xi0.x - xin * n.x, xi0.y - xin * n.y, xi0.z - xin * n.z};
-    return contact_force_of<L>(n, overlap, vnn, vt, p, kn, kt, mu, c, dt, s);
+    return contact_force_of<L>(n, overlap, kinematics_of<L>(n, vr, wr, xi0), kn, kt, mu, c, dt, s);
 }
 
 // The contact law for one contact.

@@ -407,6 +407,7 @@ void NeighborList::index_pairs(int n, const uint8_t* frozen) {
     const int64_t e = entries();
     owner.resize(e);
     to_frozen.assign(e + 3, 0);  // padding: the kernels read 4 bytes at an entry
+    slid.assign(e, 0);
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i)
         for (int64_t k = start[i]; k < start[i + 1]; ++k) {
@@ -450,7 +451,7 @@ size_t NeighborList::memory_bytes() const {
     return buffers + start.capacity() * sizeof(int64_t) + index.capacity() * sizeof(int32_t) +
            (history.capacity() + pair_coef.capacity() + ref_pos.capacity() + half_skin.capacity()) *
                sizeof(double) +
-           owner.capacity() * sizeof(int32_t) + to_frozen.capacity() +
+           owner.capacity() * sizeof(int32_t) + to_frozen.capacity() + slid.capacity() +
            cell_of_.capacity() * sizeof(int64_t) + bucket_of_.capacity() * sizeof(uint32_t) +
            (bucket_start_.capacity() + bucket_items_.capacity()) * sizeof(int32_t) +
            sorted_pos_.capacity() * sizeof(double) + sorted_cell_.capacity() * sizeof(int64_t) +

@@ -90,6 +90,7 @@ public:
     };
     AlignedVector<int32_t> owner;
     AlignedVector<uint8_t> to_frozen;
+    AlignedVector<uint8_t> slid;  // PairKernelArgs::slid, cleared by index_pairs
     Partition partitions[kPartitions];
 
     int64_t entries() const { return (int64_t)index.size(); }

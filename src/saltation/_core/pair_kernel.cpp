@@ -22,6 +22,7 @@ struct ScalarRowLanes : ScalarLanes {
     static constexpr int W = 1;
     static constexpr bool kOneDivision = false;  // pair_rows
     static constexpr bool kKinematicsFromSeparation = false;
+    static constexpr bool kPredictsSliding = false;  // pair_rows: no faster (item 31)
     using I = int32_t;
     using O = I;
     static I load_index(const int32_t* p, int) { return *p; }
@@ -92,7 +93,7 @@ struct ProbeBed {
     static constexpr int kSide = 10, kGrains = kSide * kSide * kSide;
     std::vector<double> state = std::vector<double>(10 * (size_t)kGrains);  // x..wz, radius
     std::vector<int32_t> owner, index;
-    std::vector<uint8_t> to_frozen;
+    std::vector<uint8_t> to_frozen, slid;
     std::vector<double> coef, history_in, history_out;
     AlignedVector<double> rows = AlignedVector<double>((size_t)kRowWidth * (kGrains + 1));
     PairKernelArgs args{};
@@ -125,12 +126,13 @@ struct ProbeBed {
         coef.assign(e, 5.5e-9);      // m_eff (kg) of two grains of quartz
         history_in.assign(3 * e, 0.0);
         history_out.assign(3 * e, 0.0);
+        slid.assign(e, 0);
         const double* q = state.data();
         const size_t n = kGrains;
         args = {q, q + n, q + 2 * n, q + 3 * n, q + 4 * n, q + 5 * n, q + 6 * n, q + 7 * n, q + 8 * n,
                 q + 9 * n, owner.data(), index.data(), to_frozen.data(), coef.data(), e,
                 1.0, 1.0, 1e3, 1e3, 0.5, 1e4, 1e4, 1e-6, history_in.data(), history_out.data(),
-                kGrains, 0};
+                kGrains, 0, slid.data()};
     }
 };
 

@@ -42,6 +42,12 @@ struct PairKernelArgs {
     // the rows are prefetched (0: not), for beds whose state does not stay
     // in cache from one step to the next (System::compute_forces).
     int grains, prefetch_ahead;
+    // At the first entry of each vector of entries (pair_forces), 1 if a
+    // pair of the vector slid at its last evaluation, else 0: read and
+    // updated by a kernel that expects vectors to slide as they did
+    // (kPredictsSliding, pair_kernel_loop.hpp), one byte per entry. Null:
+    // nothing expected.
+    uint8_t* slid;
 };
 
 // Evaluate entries [k0, k1) and add them to `rows`, which holds only this

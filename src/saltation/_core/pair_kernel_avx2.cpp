@@ -30,6 +30,7 @@ struct Avx2Lanes {
     static constexpr int W = 4;
     static constexpr bool kOneDivision = true;  // pair_rows: two square roots, one division (items 22, 24)
     static constexpr bool kKinematicsFromSeparation = true;  // pair_rows: fewer products after the division
+    static constexpr bool kPredictsSliding = true;           // pair_rows: 2-5 % off the W2 step (item 31)
     using T = v4d;
     using M = v4l;  // a vector comparison: all bits set where true
     using I = __m128i;

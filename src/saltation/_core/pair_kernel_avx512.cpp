@@ -32,6 +32,7 @@ struct Avx512Lanes : Avx512MaskLanes {
     static constexpr int W = 8;
     static constexpr bool kOneDivision = false;  // pair_rows: its rsqrt needs no divider
     static constexpr bool kKinematicsFromSeparation = false;
+    static constexpr bool kPredictsSliding = false;  // not measured: no AVX-512 host since session 13
     using I = __m256i;
     // 1/sqrt: the 14-bit hardware estimate and two Newton steps (relative
     // error 2^-14 -> 5.6e-9 -> 4.7e-17, then rounding: within a few ulp).

@@ -27,6 +27,10 @@
 //                                                   separation d, which need not
 //                                                   wait for 1/r (pair_rows), not
 //                                                   as products with n
+//   bool kPredictsSliding                           the Coulomb cap's branch on
+//                                                   whether the vector slid at the
+//                                                   last step (PairKernelArgs::slid;
+//                                                   pair_rows over a range)
 // where add_rows adds v to row i and its Newton III mirror to row j (rows
 // starts at grain `first`), lane by lane in entry order. Lanes past `count`
 // (the end of the range) are never stored.
@@ -153,22 +157,45 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
                           rounded(s.ri * gi(a.wz)) + rounded(s.rj * L::gather(a.wz, j))};
         const T c = load(a.pair_coef);
         const DampingT<T> damping{a.cn_scale * c, a.ct_scale * c};
-        ContactForceT<T> cf;
+        KinematicsT<T> kin;
         if constexpr (L::kKinematicsFromSeparation) {
             // v_ij.n, w x n and xi.n as q (v_ij.d), q (w x d) and q (xi.d),
             // q = 1/r: their products need not wait for the division, which
             // shortens each vector's chain of dependent operations (items 23
             // and 30 of docs/benchmarks/README.md). The same law, rounded
             // differently (test_pair_kernel.py).
-            const T vnn = dot(vr, d) * rinv;
+            kin.vnn = dot(vr, d) * rinv;
             const Vec3T<T> wxd = cross(wr, d);
-            const Vec3T<T> vt{vr.x - wxd.x * rinv - vnn * nrm.x, vr.y - wxd.y * rinv - vnn * nrm.y,
-                              vr.z - wxd.z * rinv - vnn * nrm.z};
+            kin.vt = {vr.x - wxd.x * rinv - kin.vnn * nrm.x, vr.y - wxd.y * rinv - kin.vnn * nrm.y,
+                      vr.z - wxd.z * rinv - kin.vnn * nrm.z};
             const T xin = xd * rinv;
-            const Vec3T<T> p{xi0.x - xin * nrm.x, xi0.y - xin * nrm.y, xi0.z - xin * nrm.z};
-            cf = contact_force_of<L>(nrm, s.rsum - r, vnn, vt, p, a.kn, a.kt, a.mu, damping, a.dt, scale);
+            kin.p = {xi0.x - xin * nrm.x, xi0.y - xin * nrm.y, xi0.z - xin * nrm.z};
         } else {
-            cf = contact_force_lanes<L>(nrm, s.rsum - r, vr, wr, a.kn, a.kt, a.mu, damping, a.dt, xi0, scale);
+            kin = kinematics_of<L>(nrm, vr, wr, xi0);
+        }
+        ContactForceT<T> cf;
+        if constexpr (!kListed && L::kPredictsSliding) {
+            // The cap's branch resolves only at the end of the vector's
+            // chain, and in saltation about half the vectors slide: a
+            // mispredicted branch there throws away the next vector's work
+            // in flight. Whether this vector slid at the last step is known
+            // at once, and sliding lasts many steps, so the branch on it is
+            // cheap to mispredict and seldom is (docs/benchmarks/README.md,
+            // item 31). The same forces either way.
+            bool slides;
+            const auto law = [&](bool expect_sliding) SALTATION_INLINE_LAMBDA {
+                return contact_force_of<L>(nrm, s.rsum - r, kin, a.kn, a.kt, a.mu, damping, a.dt, scale,
+                                           expect_sliding, &slides);
+            };
+            const bool expected = a.slid && a.slid[m];
+            // Measured (item 31): two copies of the law, one per expectation
+            // (a constant in each), are the faster on a bed that stays in
+            // cache; one copy in the prefetching loop of a large bed.
+            if constexpr (kPrefetch) cf = law(expected);
+            else cf = expected ? law(true) : law(false);
+            if (a.slid) a.slid[m] = slides;
+        } else {
+            cf = contact_force_of<L>(nrm, s.rsum - r, kin, a.kn, a.kt, a.mu, damping, a.dt, scale);
         }
         // A pair that does not overlap exerts nothing and forgets its history.
         const typename L::M touch = s.touch;

@@ -606,7 +606,8 @@ void System::compute_forces(bool update_history, bool finish_step, bool kick_nex
                             params.lx, params.ly, cp.kn, cp.kt, cp.mu, cn_scale, ct_scale, dt,
                             neighbors.history.data(),
                             update_history ? neighbors.history.data() : history_scratch.data(), n,
-                            n / std::max(1, max_threads()) >= kPrefetchFromGrains ? kPrefetchAhead : 0};
+                            n / std::max(1, max_threads()) >= kPrefetchFromGrains ? kPrefetchAhead : 0,
+                            neighbors.slid.data()};
 
     const bool wind_on = params.wind.enabled;
     const int fb = params.wind.feedback_period;
