@@ -14,18 +14,26 @@ from conftest import D_M, params, system
 from saltation import _core
 
 
+def dense_packing(seed, mu, spin):
+    """150 grains placed at random in a 6 d cube (about 2 overlaps per
+    grain), with random velocities (0.1 m/s) and spins (`spin` rad/s):
+    the parameters, positions, diameters, velocities and spins."""
+    rng = np.random.default_rng(seed)
+    L = 6 * D_M
+    n = 150
+    pos = rng.uniform(0.5 * D_M, L - 0.5 * D_M, (n, 3))
+    diam = rng.uniform(0.8, 1.2, n) * D_M
+    return (params(L, L, L, e=0.9, mu=mu, dt=1e-6, floor=True), pos, diam, rng.normal(0, 0.1, (n, 3)),
+            rng.normal(0, spin, (n, 3)))
+
+
 def packing_run(variant):
     """Forces, torques-proxy (angular velocities) and contacts of 150 grains
     in a 6 d cube, after set-up and after 30 steps."""
     _core.set_pair_kernel(variant)
     try:
-        rng = np.random.default_rng(3)
-        L = 6 * D_M
-        p = params(L, L, L, e=0.9, mu=0.3, dt=1e-6, floor=True)
-        n = 150
-        pos = rng.uniform(0.5 * D_M, L - 0.5 * D_M, (n, 3))
-        s = system(p, pos, rng.uniform(0.8, 1.2, n) * D_M, vel=rng.normal(0, 0.1, (n, 3)),
-                   omega=rng.normal(0, 100, (n, 3)))
+        p, pos, diam, vel, omega = dense_packing(3, mu=0.3, spin=100)
+        s = system(p, pos, diam, vel=vel, omega=omega)
         f0 = s.forces
         overlapping = [s.overlapping_pairs / len(s.get_state()["nl_index"])]
         s.advance(30)
@@ -102,13 +110,8 @@ def test_what_a_vector_did_at_the_last_step_changes_no_force(variant):
     wrong for the second; they must still go on to the bit alike."""
     _core.set_pair_kernel(variant)
     try:
-        rng = np.random.default_rng(5)
-        L = 6 * D_M
-        p = params(L, L, L, e=0.9, mu=0.05, dt=1e-6, floor=True)
-        n = 150
-        pos = rng.uniform(0.5 * D_M, L - 0.5 * D_M, (n, 3))
-        diam = rng.uniform(0.8, 1.2, n) * D_M
-        a = system(p, pos, diam, vel=rng.normal(0, 0.1, (n, 3)), omega=rng.normal(0, 2000, (n, 3)))
+        p, pos, diam, vel, omega = dense_packing(5, mu=0.05, spin=2000)
+        a = system(p, pos, diam, vel=vel, omega=omega)
         a.advance(3)
         st = a.get_state()
         # the one-pass kernel, the one that expects (system.cpp: two_pass)
