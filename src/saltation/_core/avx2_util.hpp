@@ -19,6 +19,9 @@ typedef unsigned long long v4u __attribute__((vector_size(32)));
 SALTATION_INLINE __m256i lanes_below(int count) {  // all bits set in lanes l < count
     return _mm256_cmpgt_epi64(_mm256_set1_epi64x(count), _mm256_setr_epi64x(0, 1, 2, 3));
 }
+SALTATION_INLINE __m128i lanes32_below(int count) {  // the same for 4 lanes of 32 bits
+    return _mm_cmpgt_epi32(_mm_set1_epi32(count), _mm_setr_epi32(0, 1, 2, 3));
+}
 SALTATION_INLINE v4d load(const double* p, int count) {
     if (count == 4) return (v4d)_mm256_loadu_pd(p);
     return (v4d)_mm256_maskload_pd(p, lanes_below(count));

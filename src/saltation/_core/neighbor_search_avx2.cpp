@@ -52,7 +52,7 @@ int64_t find_candidates_avx2(const CandidateArgs& args, int si, const int64_t* f
         for (int32_t s = begin[c]; s < end[c]; s += 4) {
             const int left = end[c] - s;
             const int count = left >= 4 ? 4 : left;
-            const __m128i in32 = _mm_cmpgt_epi32(_mm_set1_epi32(count), _mm_setr_epi32(0, 1, 2, 3));
+            const __m128i in32 = lanes32_below(count);
             const __m256i cell = count == 4 ? _mm256_loadu_si256((const __m256i*)(a.cell + s))
                                             : _mm256_maskload_epi64((const long long*)(a.cell + s), lanes_below(count));
             // first <= cell <= last

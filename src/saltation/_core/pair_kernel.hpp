@@ -45,8 +45,7 @@ struct PairKernelArgs {
     // At the first entry of each vector of entries (pair_forces), 1 if a
     // pair of the vector slid at its last evaluation, else 0: read and
     // updated by a kernel that expects vectors to slide as they did
-    // (kPredictsSliding, pair_kernel_loop.hpp), one byte per entry. Null:
-    // nothing expected.
+    // (kPredictsSliding, pair_kernel_loop.hpp), one byte per entry.
     uint8_t* slid;
 };
 

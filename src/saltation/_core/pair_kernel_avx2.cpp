@@ -47,12 +47,9 @@ struct Avx2Lanes {
     // the scalar rsqrt's four Newton steps (contact.hpp) cost those pipes
     // 12 operations per call (item 21).
     static SALTATION_INLINE T rsqrt(T a) { return (T)_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_sqrt_pd((__m256d)a)); }
-    static SALTATION_INLINE __m128i first32(int count) {
-        return _mm_cmpgt_epi32(_mm_set1_epi32(count), _mm_setr_epi32(0, 1, 2, 3));
-    }
     static SALTATION_INLINE I load_index(const int32_t* p, int count) {
         if (count == W) return _mm_loadu_si128((const __m128i*)p);
-        return _mm_maskload_epi32(p, first32(count));  // lanes past count read grain 0
+        return _mm_maskload_epi32(p, lanes32_below(count));  // lanes past count read grain 0
     }
     static SALTATION_INLINE I gather_index(const int32_t* base, I k) {
         if constexpr (kGatherInstructions) {

@@ -187,13 +187,13 @@ SALTATION_INLINE int64_t pair_rows(const PairKernelArgs& args, int64_t m0, int64
                 return contact_force_of<L>(nrm, s.rsum - r, kin, a.kn, a.kt, a.mu, damping, a.dt, scale,
                                            expect_sliding, &slides);
             };
-            const bool expected = a.slid && a.slid[m];
+            const bool expected = a.slid[m];
             // Measured (item 31): two copies of the law, one per expectation
             // (a constant in each), are the faster on a bed that stays in
             // cache; one copy in the prefetching loop of a large bed.
             if constexpr (kPrefetch) cf = law(expected);
             else cf = expected ? law(true) : law(false);
-            if (a.slid) a.slid[m] = slides;
+            a.slid[m] = slides;
         } else {
             cf = contact_force_of<L>(nrm, s.rsum - r, kin, a.kn, a.kt, a.mu, damping, a.dt, scale);
         }
