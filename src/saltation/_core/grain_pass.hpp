@@ -18,16 +18,25 @@ namespace saltation {
 // cbrt_nonneg (wind.hpp) of each lane of V, a GCC vector of doubles whose
 // bits are the vector U of unsigned 64-bit integers, its operations in its
 // order: the vector passes' drag (grain_pass_avx512.cpp, grain_pass_avx2.cpp).
+// In parts, for a caller that runs them in loops of their own: the seed of
+// r = x^(-1/3), a Newton step on r (kCbrtSteps of them), then x r^2.
+constexpr int kCbrtSteps = 4;
 template <class V, class U>
-SALTATION_INLINE V cbrt_nonneg_lanes(V x) {
+SALTATION_INLINE V inv_cbrt_seed_lanes(V x) {
     const U b = (U)x;
     U third = (b >> 2) + (b >> 4);
     for (int s = 4; s <= 32; s *= 2) third += third >> s;
-    V r = (V)(0x553EF0FF289DD796ULL - third);
-    for (int step = 0; step < 4; ++step) {
-        const V xr = x * r, r2 = r * r, r3 = r * (1.0 / 3.0);
-        r = r3 * (4.0 - xr * r2);
-    }
+    return (V)(0x553EF0FF289DD796ULL - third);
+}
+template <class V>
+SALTATION_INLINE V inv_cbrt_step_lanes(V x, V r) {
+    const V xr = x * r, r2 = r * r, r3 = r * (1.0 / 3.0);
+    return r3 * (4.0 - xr * r2);
+}
+template <class V, class U>
+SALTATION_INLINE V cbrt_nonneg_lanes(V x) {
+    V r = inv_cbrt_seed_lanes<V, U>(x);
+    for (int step = 0; step < kCbrtSteps; ++step) r = inv_cbrt_step_lanes(x, r);
     return x * r * r;
 }
 

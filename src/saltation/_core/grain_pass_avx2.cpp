@@ -165,12 +165,6 @@ SALTATION_INLINE Wind4 wind4(const DragArgs& w, unsigned in, unsigned wanted, v4
     }
     return {u, cell};
 }
-// Then, from v_r = (rx, vy, vz) with rx = v_x - u, the factor
-// k (a + |v_r|^(2/3))^(3/2) (drag_factor).
-SALTATION_INLINE v4d drag_factor4(const DragArgs& w, int i, int count, v4d rx, v4d vy, v4d vz) {
-    const v4d s = load(w.a + i, count) + cbrt_nonneg_lanes<v4d, v4u>(rx * rx + vy * vy + vz * vz);
-    return load(w.k + i, count) * s * (v4d)_mm256_sqrt_pd((__m256d)s);
-}
 }  // namespace
 
 int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, const BlockSums& sums,
@@ -201,13 +195,15 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
     for (int p = 0; p < a.partitions; ++p)
         row_base[p] = (uintptr_t)a.rows[p] - sizeof(double) * kRowWidth * (uintptr_t)a.lo[p];
     // The drag of a block's grains (grain g at g % kSumBlock), found before
-    // the block's other work, in two loops: the factor's chain (the cube
-    // root's Newton steps, a square root) is long, and the grains' chains
-    // overlap only in a loop as short as the second, with no branch to
-    // mispredict (the wind's, at the bed's surface, are in the first):
-    // docs/benchmarks/README.md, item 30. Nothing of the block's other work
-    // changes z or v of a grain before its own group.
-    alignas(32) double drag_rx[kSumBlock], drag_factor[kSumBlock];
+    // the block's other work, in loops of their own: first the wind at each
+    // grain, with the branch on z > h0 that mispredicts at the bed's surface
+    // (item 30); then v_r and the factor k (a + |v_r|^(2/3))^(3/2) (Eq. 1,
+    // drag_factor) in three loops: the factor's chain (the cube root's
+    // Newton steps, a square root) is long, and the groups' chains overlap
+    // only in loops as short as these (item 32). Nothing of the block's
+    // other work changes z or v of a grain before its own group.
+    static_assert(kCbrtSteps == 4, "the loops below take the cube root's Newton steps 1 + 2 + 1");
+    alignas(32) double drag_rx[kSumBlock], drag_factor[kSumBlock], drag_x[kSumBlock], drag_r[kSumBlock];
     alignas(16) int32_t drag_cell[kSumBlock];
     for (int i = lo; i < hi; i += 4) {
         const int count = hi - i < 4 ? hi - i : 4;
@@ -224,11 +220,27 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
                     _mm256_store_pd(drag_rx + g - i, (__m256d)w4.u);
                     _mm_store_si128((__m128i*)(drag_cell + g - i), w4.cell);
                 }
-                for (int g = i; g < end; g += 4) {
+                for (int g = i; g < end; g += 4) {  // v_r, x = |v_r|^2, the seed and a step
                     const int n = end - g < 4 ? end - g : 4;
                     const v4d rx = load(a.vx + g, n) - (v4d)_mm256_load_pd(drag_rx + g - i);
-                    const v4d factor = drag_factor4(w, g, n, rx, load(a.vy + g, n), load(a.vz + g, n));
+                    const v4d vy = load(a.vy + g, n), vz = load(a.vz + g, n);
+                    const v4d x = rx * rx + vy * vy + vz * vz;
+                    const v4d r = inv_cbrt_step_lanes(x, inv_cbrt_seed_lanes<v4d, v4u>(x));
                     _mm256_store_pd(drag_rx + g - i, (__m256d)rx);
+                    _mm256_store_pd(drag_x + g - i, (__m256d)x);
+                    _mm256_store_pd(drag_r + g - i, (__m256d)r);
+                }
+                for (int g = i; g < end; g += 4) {  // two steps
+                    const v4d x = (v4d)_mm256_load_pd(drag_x + g - i);
+                    const v4d r = (v4d)_mm256_load_pd(drag_r + g - i);
+                    _mm256_store_pd(drag_r + g - i, (__m256d)inv_cbrt_step_lanes(x, inv_cbrt_step_lanes(x, r)));
+                }
+                for (int g = i; g < end; g += 4) {  // the last step, |v_r|^(2/3) = x r^2, the factor
+                    const int n = end - g < 4 ? end - g : 4;
+                    const v4d x = (v4d)_mm256_load_pd(drag_x + g - i);
+                    const v4d r = inv_cbrt_step_lanes(x, (v4d)_mm256_load_pd(drag_r + g - i));
+                    const v4d s = load(w.a + g, n) + x * r * r;
+                    const v4d factor = load(w.k + g, n) * s * (v4d)_mm256_sqrt_pd((__m256d)s);
                     _mm256_store_pd(drag_factor + g - i, (__m256d)factor);
                 }
             }

@@ -59,6 +59,9 @@ int64_t pair_forces(const PairKernelArgs& a, int64_t k0, int64_t k1, double* row
 // to `out`, in order, clears the history of the others, and returns their
 // number; pair_forces_listed then evaluates just those `count` entries. The
 // result is that of pair_forces: a pair that does not overlap adds nothing.
+// To the bit in the scalar kernel; to rounding in the AVX2 and AVX-512 ones,
+// whose files are compiled with fused multiply-adds, which GCC may fuse
+// differently in the two loops (5.9e-18 N apart on a saltating bed).
 int64_t pair_overlaps(const PairKernelArgs& a, int64_t k0, int64_t k1, int32_t* out);
 void pair_forces_listed(const PairKernelArgs& a, const int32_t* list, int64_t count, double* rows,
                         int first);
