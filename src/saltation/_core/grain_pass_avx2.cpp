@@ -332,7 +332,13 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
             const v4d overlap = ri - load(a.z + i, count);
             touching = mobile & gt(overlap, v4d{});
             if (touching) {  // per grain; the touching lanes then take f + F, t - R n x F_t
-                alignas(32) double force[3][4] = {}, torque[3][4] = {};
+                // Zeroed by vector stores: as `= {}`, GCC 12 writes two `rep stosq`,
+                // which start slowly (item 32).
+                alignas(32) double force[3][4], torque[3][4];
+                for (int c = 0; c < 3; ++c) {
+                    _mm256_store_pd(force[c], _mm256_setzero_pd());
+                    _mm256_store_pd(torque[c], _mm256_setzero_pd());
+                }
                 for (unsigned m = touching; m; m &= m - 1) {
                     const int l = __builtin_ctz(m);
                     const ContactForce cf = a.floor_contact(a.system, i + l, overlap[l], a.update_history);
