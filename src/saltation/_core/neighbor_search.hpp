@@ -9,9 +9,14 @@ namespace saltation {
 
 // What a slot's kind flags say of its grain.
 constexpr uint8_t kSlotFrozen = 1, kSlotWide = 2;
+// Slots past the last grain in each array of CandidateArgs, zeroed: the
+// 4-wide test reads whole groups, past a range's end (those lanes masked
+// off), not the masked loads that Zen microcodes.
+constexpr int kSlotPadding = 4;
 
 // The grains in bucket order (neighbors.cpp): positions and reaches (radius
-// plus half skin, m), cell ids, grain indices and kind flags per slot; the box.
+// plus half skin, m), cell ids, grain indices and kind flags per slot, each
+// followed by kSlotPadding slots; the box.
 struct CandidateArgs {
     const double *x, *y, *z, *reach;
     const int64_t* cell;

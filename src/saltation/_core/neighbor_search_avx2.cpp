@@ -51,28 +51,23 @@ int64_t find_candidates_avx2(const CandidateArgs& args, int si, const int64_t* f
         const __m256i lo = _mm256_set1_epi64x(first[c]), hi = _mm256_set1_epi64x(last[c]);
         for (int32_t s = begin[c]; s < end[c]; s += 4) {
             const int left = end[c] - s;
-            const int count = left >= 4 ? 4 : left;
-            const __m128i in32 = lanes32_below(count);
-            const __m256i cell = count == 4 ? _mm256_loadu_si256((const __m256i*)(a.cell + s))
-                                            : _mm256_maskload_epi64((const long long*)(a.cell + s), lanes_below(count));
+            const __m128i in32 = lanes32_below(left);  // lanes past the range's end: other slots, or padding
+            const __m256i cell = _mm256_loadu_si256((const __m256i*)(a.cell + s));
             // first <= cell <= last
             const __m256i outside = _mm256_or_si256(_mm256_cmpgt_epi64(lo, cell), _mm256_cmpgt_epi64(cell, hi));
-            const __m128i j = count == 4 ? _mm_loadu_si128((const __m128i*)(a.item + s))
-                                         : _mm_maskload_epi32(a.item + s, in32);
-            int32_t kind_bytes = 0;
-            if (count == 4) std::memcpy(&kind_bytes, a.kind + s, 4);
-            else
-                for (int l = 0; l < count; ++l) kind_bytes |= (int32_t)a.kind[s + l] << (8 * l);
+            const __m128i j = _mm_loadu_si128((const __m128i*)(a.item + s));
+            int32_t kind_bytes;
+            std::memcpy(&kind_bytes, a.kind + s, 4);
             const __m128i kind = _mm_cvtepu8_epi32(_mm_cvtsi32_si128(kind_bytes));
             // (half list) mobile j > i or any frozen j, not wide, never i itself
             const __m128i is_wide = _mm_cmpeq_epi32(_mm_and_si128(kind, wide), wide);
             const __m128i is_frozen = _mm_cmpeq_epi32(_mm_and_si128(kind, frozen), frozen);
             const __m128i wanted = _mm_andnot_si128(
                 _mm_or_si128(_mm_cmpeq_epi32(j, iv), is_wide), _mm_or_si128(is_frozen, _mm_cmpgt_epi32(j, iv)));
-            const v4d dx = min_image4(xi - load(a.x + s, count), a.lx);
-            const v4d dy = min_image4(yi - load(a.y + s, count), a.ly);
-            const v4d dz = zi - load(a.z + s, count);
-            const v4d rc = ri + load(a.reach + s, count);
+            const v4d dx = min_image4(xi - (v4d)_mm256_loadu_pd(a.x + s), a.lx);
+            const v4d dy = min_image4(yi - (v4d)_mm256_loadu_pd(a.y + s), a.ly);
+            const v4d dz = zi - (v4d)_mm256_loadu_pd(a.z + s);
+            const v4d rc = ri + (v4d)_mm256_loadu_pd(a.reach + s);
             const v4d r2 = dx * dx + dy * dy + dz * dz;
             const v4l close = r2 < rc * rc;
             const unsigned keep = (unsigned)_mm256_movemask_pd((__m256d)close) &

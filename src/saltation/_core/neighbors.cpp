@@ -83,7 +83,6 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     cell_of_.resize(n);
     bucket_of_.resize(n);
     bucket_start_.assign(buckets + 1, 0);
-    bucket_items_.resize(n);
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) {
         int ix = std::min(g.nx - 1, std::max(0, (int)std::floor(x[i] / g.cx)));
@@ -96,10 +95,17 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     for (uint64_t b = 0; b < buckets; ++b) bucket_start_[b + 1] += bucket_start_[b];
     // Grains in bucket order (stable in i), with packed copies of what the
     // search reads (the reach r + h in place of the radius), so that a cell's
-    // grains are contiguous in memory.
-    sorted_pos_.resize(4 * (size_t)n);
-    sorted_cell_.resize(n);
-    sorted_kind_.resize(n);
+    // grains are contiguous in memory. kSlotPadding zeroed slots follow
+    // each array, so that a vector test may read whole groups past a range's
+    // end (neighbor_search.hpp).
+    bucket_items_.resize(n + kSlotPadding);
+    sorted_pos_.resize(4 * (size_t)n + kSlotPadding);
+    sorted_cell_.resize(n + kSlotPadding);
+    sorted_kind_.resize(n + kSlotPadding);
+    std::fill_n(bucket_items_.begin() + n, kSlotPadding, 0);
+    std::fill_n(sorted_pos_.begin() + 4 * (size_t)n, kSlotPadding, 0.0);
+    std::fill_n(sorted_cell_.begin() + n, kSlotPadding, 0);
+    std::fill_n(sorted_kind_.begin() + n, kSlotPadding, 0);
     double* px = sorted_pos_.data();
     double* py = px + n;
     double* pz = py + n;
