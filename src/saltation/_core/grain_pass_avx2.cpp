@@ -7,7 +7,9 @@
 // multiply-adds, so the result is bit for bit the scalar one. The floor
 // contacts and hop tracking, which few grains need, are called back into
 // System one grain at a time. It includes nothing whose out-of-line copies
-// another file could pick up (std containers).
+// another file could pick up (std containers). The branches to rare work
+// carry __builtin_expect, so that GCC lays that work out of the way of the
+// loops' common path (docs/benchmarks/README.md, item 32).
 #include <immintrin.h>
 
 #include <cstdint>
@@ -93,9 +95,11 @@ SALTATION_INLINE void drift4(const KickDriftArgs& a, int i, int count, unsigned 
     const v4l x_hi = move & (x >= a.lx), x_lo = move & ~x_hi & (x < 0.0);
     x = x_hi ? x - a.lx : x;
     x = x_lo ? x + a.lx : x;
-    for (unsigned b = bits_of(x_hi | x_lo); b; b &= b - 1) {
-        const int l = __builtin_ctz(b);
-        a.image_x[i + l] += x_hi[l] ? 1 : -1;
+    if (const unsigned wrapped = bits_of(x_hi | x_lo); __builtin_expect(wrapped != 0, 0)) {
+        for (unsigned b = wrapped; b; b &= b - 1) {
+            const int l = __builtin_ctz(b);
+            a.image_x[i + l] += x_hi[l] ? 1 : -1;
+        }
     }
     const v4l y_hi = move & (y >= a.ly), y_lo = move & ~y_hi & (y < 0.0);
     y = y_hi ? y - a.ly : y;
@@ -105,7 +109,7 @@ SALTATION_INLINE void drift4(const KickDriftArgs& a, int i, int count, unsigned 
     if (a.top_wall) {
         const v4d r = load(a.radius + i, count);
         reflect = mobile & gt(z + r, v4d{} + a.lz) & gt(v[2], v4d{});
-        if (reflect) {
+        if (__builtin_expect(reflect != 0, 0)) {
             z = select(reflect, 2.0 * (a.lz - r) - z, z);
             v[2] = select(reflect, -v[2], v[2]);
         }
@@ -245,7 +249,7 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
                 }
             }
         }
-        if (i >= cover.next) cover = row_cover(a, i);
+        if (__builtin_expect(i >= cover.next, 0)) cover = row_cover(a, i);
         const bool same_cover = i + count <= cover.next;  // the same partitions for the whole group
         // The pair sums: each lane's rows, zeroed once read, in partition
         // order (the lanes unrolled, so that the sums stay in registers).
@@ -258,7 +262,7 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
             _mm256_store_pd(r + 4, _mm256_setzero_pd());
         };
         v4d row_lo[4], row_hi[4];
-        if (count == 4 && same_cover && __builtin_popcount(cover.partitions) == 1) {
+        if (__builtin_expect(count == 4 && same_cover && __builtin_popcount(cover.partitions) == 1, 1)) {
             // Most groups: one partition's rows, and no loop over partitions.
             const int p = __builtin_ctz(cover.partitions);
 #pragma GCC unroll 4
@@ -319,7 +323,7 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
             drag[half] = move ? drag[half] + dx : drag[half];
             const unsigned binned =
                 mobile & (unsigned)_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(cell, _mm_set1_epi32(-1))));
-            if (bins && binned) {  // in grain order, as the scalar pass appends them
+            if (__builtin_expect(bins && binned, 0)) {  // in grain order, as the scalar pass appends them
                 for (unsigned m = binned; m; m &= m - 1) {
                     const int l = __builtin_ctz(m);
                     bin.cell[bin.count] = drag_cell[b + l];
@@ -331,7 +335,7 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
         if (a.floor) {
             const v4d overlap = ri - load(a.z + i, count);
             touching = mobile & gt(overlap, v4d{});
-            if (touching) {  // per grain; the touching lanes then take f + F, t - R n x F_t
+            if (__builtin_expect(touching != 0, 0)) {  // per grain; the touching lanes then take f + F, t - R n x F_t
                 // Zeroed by vector stores: as `= {}`, GCC 12 writes two `rep stosq`,
                 // which start slowly (item 32).
                 alignas(32) double force[3][4], torque[3][4];
@@ -417,7 +421,7 @@ int sum_forces_avx2(const GrainPassArgs& args, int lo, int hi, DragBins* bins, c
             // The full-step velocities: for hop tracking, which reads them,
             // and unless the next kick follows, for the step's end.
             const unsigned full = a.kick_next ? hop : mobile;
-            if (full) store_v_w(full);
+            if (__builtin_expect(full != 0, 0)) store_v_w(full);
             for (unsigned m = hop; m; m &= m - 1) a.track_hop(a.system, i + __builtin_ctz(m));
             if (a.kick_next) {  // the next step's first half kick, as kick_drift_avx2 would do it
                 kick();
