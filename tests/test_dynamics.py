@@ -362,18 +362,22 @@ def test_each_grain_gets_the_skin_of_its_own_speed(skin_dm):
     assert hits > 0
 
 
-def test_list_rebuilt_exactly_when_a_grain_left_its_skin():
+@pytest.mark.parametrize("drift", [(0.0, 0.0), (3.0, 2.0)], ids=["at rest", "drifting across the box"])
+def test_list_rebuilt_exactly_when_a_grain_left_its_skin(drift):
     """The Verlet criterion, step by step: the list is rebuilt on a step if
     and only if some grain then stands farther than its half skin from where
     it was at the last build. (The core skips measuring displacements while
     the sum of dt max|v| since the build is below 0.9 of the smallest half
     skin; this checks that the shortcut never delays a build, and never adds
-    one.)"""
+    one.) Drifting, every grain also moves (m/s) along x and y, so that many
+    cross the periodic boundaries: their reference positions follow them
+    (neighbors.hpp), and a crossing alone must not rebuild the list."""
     rng = np.random.default_rng(8)
     L = 8 * D_M
     p = params(L, L, 8 * D_M, dt=DT)
     pos, vel = random_gas(150, L, rng, speed=0.5)
     vel[:100] *= 0.05  # most grains slow, so the fastest ones set the bound
+    vel[:, :2] += drift
     s = system(p, pos, np.full(150, D_M), vel=vel)
 
     def largest_excess(a, st):
@@ -397,6 +401,31 @@ def test_list_rebuilt_exactly_when_a_grain_left_its_skin():
             assert excess <= 0
         builds, st = s.neighbor_builds, new
     assert rebuilt >= 5
+    if drift[0]:  # 41 of the 150 cross in x within the 600 steps
+        assert (s.get_state()["image_x"] != 0).sum() >= 30
+
+
+def test_a_reference_across_the_box_from_its_grain_is_brought_to_it():
+    """A saved state whose reference positions were not moved with their
+    grains' wraps (states saved before they were) loads with each reference
+    on its grain's side of the box, so that the skin test measures the
+    displacement: no rebuild as long as no grain leaves its skin."""
+    rng = np.random.default_rng(5)
+    L = 8 * D_M
+    p = params(L, L, 8 * D_M, dt=DT)
+    pos, vel = random_gas(150, L, rng, speed=1e-3)
+    s = system(p, pos, np.full(150, D_M), vel=vel)
+    st = s.get_state()
+    ref = np.asarray(st["nl_ref_pos"]).reshape(3, -1).copy()
+    ref[0, :40] += L * np.where(ref[0, :40] < L / 2, 1.0, -1.0)  # across the box in x
+    ref[1, 40:80] += L * np.where(ref[1, 40:80] < L / 2, 1.0, -1.0)  # and in y
+    st["nl_ref_pos"] = ref.ravel()
+    loaded = system(p, pos, np.full(150, D_M))
+    loaded.set_state(**st)
+    builds = loaded.neighbor_builds
+    loaded.advance(20)  # 2e-5 of d_m per step at 1e-3 m/s: far from any skin
+    assert loaded.neighbor_builds == builds
+    assert np.allclose(loaded.get_state()["nl_ref_pos"], s.get_state()["nl_ref_pos"], rtol=0, atol=1e-12 * L)
 
 
 def test_box_too_narrow_for_the_cells_is_refused():

@@ -337,6 +337,7 @@ NB_MODULE(_core, m) {
             assign(rows, nl_history, 3 * s.neighbors.index.size(), "nl_history");
             s.neighbors.set_history_rows(rows.data());
             assign(s.neighbors.ref_pos, nl_ref_pos, n3, "nl_ref_pos");
+            s.neighbors.bring_references_to_grains(s.n, s.pos.data(), s.params.lx, s.params.ly);
             s.neighbors.moved_bound = INFINITY;  // unknown: measure displacements
             std::vector<double> h;
             assign(h, nl_half_skin, (size_t)s.n, "nl_half_skin");

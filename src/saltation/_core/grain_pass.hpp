@@ -49,7 +49,11 @@ struct KickDriftArgs {
     const double *inv_mass, *inv_inertia, *radius;
     const uint8_t* frozen;
     int32_t* image_x;
-    const double *ref_x, *ref_y, *ref_z;  // positions at the last list build, or null
+    // Positions at the last list build, or null. They follow the grain's
+    // periodic wraps (x - L and ref_x - L together), so that the position
+    // less the reference is the displacement, with no minimum image.
+    double *ref_x, *ref_y;
+    const double* ref_z;
     const double* half_skin;              // of each grain at the last list build (m)
     double half_dt, dt, lx, ly, lz;
     bool top_wall;

@@ -95,15 +95,23 @@ SALTATION_INLINE void drift4(const KickDriftArgs& a, int i, int count, unsigned 
     const v4l x_hi = move & (x >= a.lx), x_lo = move & ~x_hi & (x < 0.0);
     x = x_hi ? x - a.lx : x;
     x = x_lo ? x + a.lx : x;
-    if (const unsigned wrapped = bits_of(x_hi | x_lo); __builtin_expect(wrapped != 0, 0)) {
-        for (unsigned b = wrapped; b; b &= b - 1) {
-            const int l = __builtin_ctz(b);
-            a.image_x[i + l] += x_hi[l] ? 1 : -1;
-        }
-    }
     const v4l y_hi = move & (y >= a.ly), y_lo = move & ~y_hi & (y < 0.0);
     y = y_hi ? y - a.ly : y;
     y = y_lo ? y + a.ly : y;
+    // The image count and the reference position follow a wrap (KickDriftArgs).
+    if (__builtin_expect(bits_of(x_hi | x_lo | y_hi | y_lo) != 0, 0)) {
+        for (unsigned b = bits_of(x_hi | x_lo); b; b &= b - 1) {
+            const int l = __builtin_ctz(b);
+            a.image_x[i + l] += x_hi[l] ? 1 : -1;
+            if (a.ref_x) a.ref_x[i + l] -= x_hi[l] ? a.lx : -a.lx;
+        }
+        if (a.ref_x) {
+            for (unsigned b = bits_of(y_hi | y_lo); b; b &= b - 1) {
+                const int l = __builtin_ctz(b);
+                a.ref_y[i + l] -= y_hi[l] ? a.ly : -a.ly;
+            }
+        }
+    }
     // specular top wall (DESIGN §2.3)
     unsigned reflect = 0;
     if (a.top_wall) {
@@ -122,8 +130,8 @@ SALTATION_INLINE void drift4(const KickDriftArgs& a, int i, int count, unsigned 
         q = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         if (reflect) q = v4d{} + INFINITY;
     } else if (a.ref_x) {
-        const v4d dx = min_image4(x - load(a.ref_x + i, count), a.lx);
-        const v4d dy = min_image4(y - load(a.ref_y + i, count), a.ly);
+        // No minimum image: the references follow the wraps (KickDriftArgs).
+        const v4d dx = x - load(a.ref_x + i, count), dy = y - load(a.ref_y + i, count);
         const v4d dz = z - load(a.ref_z + i, count);
         const v4d hs = load(a.half_skin + i, count);
         q = dx * dx + dy * dy + dz * dz - hs * hs;

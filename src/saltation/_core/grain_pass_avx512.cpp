@@ -79,17 +79,30 @@ SALTATION_INLINE __mmask8 drift8(const KickDriftArgs& a, int i, __mmask8 in, __m
     const __mmask8 x_lo = mobile & ~x_hi & _mm512_cmp_pd_mask(x, zero, _CMP_LT_OQ);
     x = _mm512_mask_sub_pd(x, x_hi, x, lx);
     x = _mm512_mask_add_pd(x, x_lo, x, lx);
+    // The image count and the reference position follow a wrap (KickDriftArgs).
     if (x_hi | x_lo) {
         const __m256i one = _mm256_set1_epi32(1);
         __m256i img = _mm256_maskz_loadu_epi32(in, a.image_x + i);
         img = _mm256_mask_add_epi32(img, x_hi, img, one);
         img = _mm256_mask_sub_epi32(img, x_lo, img, one);
         _mm256_mask_storeu_epi32(a.image_x + i, in, img);
+        if (a.ref_x) {
+            __m512d rx = _mm512_maskz_loadu_pd(in, a.ref_x + i);
+            rx = _mm512_mask_sub_pd(rx, x_hi, rx, lx);
+            rx = _mm512_mask_add_pd(rx, x_lo, rx, lx);
+            _mm512_mask_storeu_pd(a.ref_x + i, x_hi | x_lo, rx);
+        }
     }
     const __mmask8 y_hi = mobile & _mm512_cmp_pd_mask(y, ly, _CMP_GE_OQ);
     const __mmask8 y_lo = mobile & ~y_hi & _mm512_cmp_pd_mask(y, zero, _CMP_LT_OQ);
     y = _mm512_mask_sub_pd(y, y_hi, y, ly);
     y = _mm512_mask_add_pd(y, y_lo, y, ly);
+    if ((y_hi | y_lo) && a.ref_x) {
+        __m512d ry = _mm512_maskz_loadu_pd(in, a.ref_y + i);
+        ry = _mm512_mask_sub_pd(ry, y_hi, ry, ly);
+        ry = _mm512_mask_add_pd(ry, y_lo, ry, ly);
+        _mm512_mask_storeu_pd(a.ref_y + i, y_hi | y_lo, ry);
+    }
     // specular top wall (DESIGN §2.3)
     __mmask8 reflect = 0;
     if (a.top_wall) {
@@ -112,8 +125,9 @@ SALTATION_INLINE __mmask8 drift8(const KickDriftArgs& a, int i, __mmask8 in, __m
                           _mm512_mul_pd(v[2], v[2]));
         if (reflect) q = _mm512_set1_pd(INFINITY);
     } else if (a.ref_x) {
-        const __m512d dx = min_image8(_mm512_sub_pd(x, _mm512_maskz_loadu_pd(in, a.ref_x + i)), a.lx);
-        const __m512d dy = min_image8(_mm512_sub_pd(y, _mm512_maskz_loadu_pd(in, a.ref_y + i)), a.ly);
+        // No minimum image: the references follow the wraps (KickDriftArgs).
+        const __m512d dx = _mm512_sub_pd(x, _mm512_maskz_loadu_pd(in, a.ref_x + i));
+        const __m512d dy = _mm512_sub_pd(y, _mm512_maskz_loadu_pd(in, a.ref_y + i));
         const __m512d dz = _mm512_sub_pd(z, _mm512_maskz_loadu_pd(in, a.ref_z + i));
         const __m512d hs = _mm512_maskz_loadu_pd(in, a.half_skin + i);
         q = _mm512_sub_pd(_mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),

@@ -40,6 +40,18 @@ struct Grid {
 
 }  // namespace
 
+void NeighborList::bring_references_to_grains(int n, const double* pos, double lx, double ly) {
+    for (int axis = 0; axis < 2; ++axis) {
+        const double length = axis == 0 ? lx : ly;
+        const double* p = pos + axis * (size_t)n;
+        double* ref = ref_pos.data() + axis * (size_t)n;
+        for (int i = 0; i < n; ++i) {
+            if (p[i] - ref[i] > 0.5 * length) ref[i] += length;
+            else if (p[i] - ref[i] < -0.5 * length) ref[i] -= length;
+        }
+    }
+}
+
 void NeighborList::set_half_skin(int n, const double* h, const uint8_t* frozen) {
     half_skin.resize(n);
     min_half_skin = INFINITY;

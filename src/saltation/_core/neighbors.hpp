@@ -62,7 +62,9 @@ public:
     // Per-entry pair coefficient filled by the owner after each build (System:
     // the normal damping c_n in restitution mode, m_eff in LAMMPS mode).
     AlignedVector<double> pair_coef;
-    // Positions at the last build (SoA, 3N), for the skin criterion.
+    // Positions at the last build (SoA, 3N), for the skin criterion. They
+    // follow their grains' periodic wraps in x and y (the drift moves both
+    // by a box length), so that position - reference is the displacement.
     AlignedVector<double> ref_pos;
     // Half skin h of each grain at the last build (m), and the smallest h of
     // a mobile grain (infinite if none).
@@ -115,6 +117,11 @@ public:
     // Store the half skins h (m, n values) the list was built with; those of
     // frozen grains are stored as 0.
     void set_half_skin(int n, const double* h, const uint8_t* frozen);
+    // Move each reference more than half a box length from its grain's
+    // position pos (SoA, 3n; a state saved before the references followed
+    // the wraps) by a box length to the grain's side, as the drift would
+    // have moved it.
+    void bring_references_to_grains(int n, const double* pos, double lx, double ly);
 
     size_t memory_bytes() const;
 

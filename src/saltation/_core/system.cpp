@@ -275,8 +275,8 @@ double System::drift_range_of(int lo, int hi) {
     int32_t* __restrict image = image_x.data();
     const double* __restrict rad = radius.data();
     const bool have_ref = neighbors.ref_pos.size() == 3 * nn;
-    const double* __restrict ref_x = neighbors.ref_pos.data();
-    const double* __restrict ref_y = ref_x + nn;
+    double* __restrict ref_x = neighbors.ref_pos.data();
+    double* __restrict ref_y = ref_x + nn;
     const double* __restrict ref_z = ref_x + 2 * nn;
     const double* __restrict half_skin = neighbors.half_skin.data();
     double m = have_ref || !kExact ? 0.0 : INFINITY;
@@ -285,16 +285,24 @@ double System::drift_range_of(int lo, int hi) {
     for (int i = lo; i < hi; ++i) {
         if (still[i]) continue;
         double xi = x[i] + dt * vx[i], yi = y[i] + dt * vy[i], zi = z[i] + dt * vz[i];
-        // periodic x and y
+        // periodic x and y; the image count and the reference position
+        // follow a wrap (KickDriftArgs)
         if (xi >= lx) {
             xi -= lx;
             ++image[i];
+            if (have_ref) ref_x[i] -= lx;
         } else if (xi < 0.0) {
             xi += lx;
             --image[i];
+            if (have_ref) ref_x[i] += lx;
         }
-        if (yi >= ly) yi -= ly;
-        else if (yi < 0.0) yi += ly;
+        if (yi >= ly) {
+            yi -= ly;
+            if (have_ref) ref_y[i] -= ly;
+        } else if (yi < 0.0) {
+            yi += ly;
+            if (have_ref) ref_y[i] += ly;
+        }
         // specular top wall (DESIGN §2.3)
         if (top_wall && zi + rad[i] > lz && vz[i] > 0.0) {
             zi = 2.0 * (lz - rad[i]) - zi;
@@ -330,7 +338,7 @@ bool System::drift_is_exact() const {
 
 KickDriftArgs System::drift_args(bool exact) {
     const bool have_ref = neighbors.ref_pos.size() == 3 * (size_t)n;
-    const double* ref = neighbors.ref_pos.data();
+    double* ref = neighbors.ref_pos.data();
     return {pos.data(), pos.data() + n, pos.data() + 2 * (size_t)n,
             vel.data(), vel.data() + n, vel.data() + 2 * (size_t)n,
             omega.data(), omega.data() + n, omega.data() + 2 * (size_t)n,
