@@ -83,8 +83,9 @@ SALTATION_INLINE void transpose4(const v4d (&in)[4], v4d (&out)[4]) {
 
 // The drift of the mobile lanes of grains i..i+3 at the velocities v, with
 // the periodic wrap and the top wall (whose reflection flips v[2] in place;
-// the caller stores v), positions and image counts stored; m gets the
-// maximum of the skin criterion over the mobile lanes (System::drift_range_of).
+// the caller stores v), positions, image counts and references stored; m
+// gets the maximum of the skin criterion over the mobile lanes
+// (System::drift_range_of).
 SALTATION_INLINE void drift4(const KickDriftArgs& a, int i, int count, unsigned mobile, v4d (&v)[3], v4d& m) {
     const v4l move = lanes_of(mobile);
     v4d x = load(a.x + i, count), y = load(a.y + i, count), z = load(a.z + i, count);

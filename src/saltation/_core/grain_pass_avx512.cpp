@@ -62,8 +62,8 @@ SALTATION_INLINE ContactForceT<v8d> floor_contacts(const GrainPassArgs& a, int i
 namespace {
 // The drift of the mobile grains among i..i+7 at the velocities v, with the
 // periodic wrap and the top wall (whose reflection flips v[2] in place; the
-// caller stores v), positions and image counts stored; m gets the maximum
-// of the skin criterion over the mobile lanes (System::drift_range).
+// caller stores v), positions, image counts and references stored; m gets
+// the maximum of the skin criterion over the mobile lanes (System::drift_range).
 // Returns the lanes reflected.
 SALTATION_INLINE __mmask8 drift8(const KickDriftArgs& a, int i, __mmask8 in, __mmask8 mobile,
                                  __m512d (&v)[3], __m512d& m) {
