@@ -315,7 +315,7 @@ double System::drift_range_of(int lo, int hi) {
         if constexpr (!kExact) {
             m = std::max(m, vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
         } else if (have_ref) {
-            m = std::max(m, excess_in_box(xi - ref_x[i], yi - ref_y[i], zi - ref_z[i], half_skin[i], lx, ly));
+            m = std::max(m, excess_of(xi - ref_x[i], yi - ref_y[i], zi - ref_z[i], half_skin[i]));
         }
     }
     return m;

@@ -149,14 +149,10 @@ private:
     // Excess (m^2) of grain i: its squared displacement since the last list
     // build less its squared half skin; the largest over mobile grains.
     double excess(int i) const;
-    // The same of a displacement d (m) and half skin h (m): |d|^2 - h^2, d min-imaged in x and y.
-    double excess_of(double dx, double dy, double dz, double h) const {
-        return excess_in_box(dx, dy, dz, h, params.lx, params.ly);
-    }
-    // The same in a box of lengths lx, ly (m) the caller holds.
-    static double excess_in_box(double dx, double dy, double dz, double h, double lx, double ly) {
-        dx = min_image(dx, lx);
-        dy = min_image(dy, ly);
+    // The same of a displacement d = x - x_ref (m) and half skin h (m):
+    // |d|^2 - h^2. No minimum image: the references follow the wraps
+    // (NeighborList::ref_pos), as in the vector passes' skin test.
+    static double excess_of(double dx, double dy, double dz, double h) {
         return dx * dx + dy * dy + dz * dz - h * h;
     }
     double largest_excess() const;
