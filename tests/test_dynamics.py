@@ -274,8 +274,9 @@ def overlaps_per_grain(s):
 
 
 def listed_pairs_are_those_within_reach(s):
-    """The list of System s holds each pair within (r_i + h_i) + (r_j + h_j)
-    of the last build exactly once, and no other (frozen-frozen pairs never)."""
+    """The list of System s holds each pair whose reference positions lie
+    within (r_i + h_i) + (r_j + h_j) exactly once, and no other (frozen-frozen
+    pairs never)."""
     st, n = s.get_state(), s.n
     x = st["nl_ref_pos"].reshape(3, n).T
     reach = s.radii + st["nl_half_skin"]
@@ -327,8 +328,8 @@ def test_each_grain_gets_the_skin_of_its_own_speed(skin_dm):
     """A bed of grains at rest with a few fast grains crossing it: the list
     keeps the slow grains' skin at the smallest, the fast grains get room,
     every contact is found as the fast grains hit the bed (brute-force
-    count, every 5 steps), and after every build the list holds each pair
-    within reach exactly once. The fast grains are wide (neighbors.hpp): at
+    count, every 5 steps), and after every renewal (a build or a local
+    update) the list holds each pair within reach exactly once. The fast grains are wide (neighbors.hpp): at
     a skin of 2 d their search spans every column of the 8 d box."""
     rng = np.random.default_rng(11)
     L = 8 * D_M
@@ -350,28 +351,34 @@ def test_each_grain_gets_the_skin_of_its_own_speed(skin_dm):
     speed = np.linalg.norm(s.velocities[fast], axis=1)
     assert np.allclose(h[fast], np.clip(400 * speed * DT, 0.5 * p.skin_min, 0.5 * p.skin), rtol=1e-3)
     listed_pairs_are_those_within_reach(s)
-    hits, builds = 0, s.neighbor_builds
+    hits, renewals = 0, s.neighbor_builds + s.neighbor_local_updates
     for _ in range(400):
         s.advance(5)
         c = s.contacts
         assert np.array_equal(c, overlaps_per_grain(s))
         hits += int(c[fast].sum())
-        if s.neighbor_builds > builds:
+        if s.neighbor_builds + s.neighbor_local_updates > renewals:
             listed_pairs_are_those_within_reach(s)
-        builds = s.neighbor_builds
+        renewals = s.neighbor_builds + s.neighbor_local_updates
     assert hits > 0
 
 
 @pytest.mark.parametrize("drift", [(0.0, 0.0), (3.0, 2.0)], ids=["at rest", "drifting across the box"])
 def test_list_rebuilt_exactly_when_a_grain_left_its_skin(drift):
-    """The Verlet criterion, step by step: the list is rebuilt on a step if
-    and only if some grain then stands farther than its half skin from where
-    it was at the last build. (The core skips measuring displacements while
-    the sum of dt max|v| since the build is below 0.9 of the smallest half
-    skin; this checks that the shortcut never delays a build, and never adds
-    one.) Drifting, every grain also moves (m/s) along x and y, so that many
-    cross the periodic boundaries: their reference positions follow them
-    (neighbors.hpp), and a crossing alone must not rebuild the list."""
+    """The Verlet criterion, step by step: the list is renewed on a step if
+    and only if some grain then stands farther than its half skin from its
+    reference, where it was when the list was last renewed around it. Then
+    either a full build moves every reference to its grain, or a local
+    update moves those of the grains past 0.8 of their half skin alone (the
+    ones that left it among them), and the list holds every pair within
+    reach of the references, as after a build
+    (listed_pairs_are_those_within_reach). (The core skips
+    measuring displacements while the sum of dt max|v| since the build is
+    below 0.9 of the smallest half skin; this checks that the shortcut never
+    delays a renewal, and never adds one.) Drifting, every grain also moves
+    (m/s) along x and y, so that many cross the periodic boundaries: their
+    reference positions follow them (neighbors.hpp), and a crossing alone
+    must not renew the list."""
     rng = np.random.default_rng(8)
     L = 8 * D_M
     p = params(L, L, 8 * D_M, dt=DT)
@@ -380,29 +387,68 @@ def test_list_rebuilt_exactly_when_a_grain_left_its_skin(drift):
     vel[:, :2] += drift
     s = system(p, pos, np.full(150, D_M), vel=vel)
 
-    def largest_excess(a, st):
-        """max over grains of the displacement since the build less the half skin (m)."""
-        d = (a - st["nl_ref_pos"]).reshape(3, -1)
+    def displacement(a, ref):
+        """a - ref per grain (3, n), minimum image in x and y (m)."""
+        d = (a - ref).reshape(3, -1)
         for c, length in ((0, p.lx), (1, p.ly)):
             d[c] -= length * np.round(d[c] / length)
-        return (np.sqrt((d ** 2).sum(axis=0)) - st["nl_half_skin"]).max()
+        return d
 
     st = s.get_state()
-    builds, rebuilt = s.neighbor_builds, 0
+    counts = (s.neighbor_builds, s.neighbor_local_updates)
+    built = updated = 0
     for _ in range(600):
         s.advance(1)
         new = s.get_state()
-        excess = largest_excess(new["pos"], st)
-        if s.neighbor_builds > builds:
-            rebuilt += 1
-            assert excess > 0
+        left = np.sqrt((displacement(new["pos"], st["nl_ref_pos"]) ** 2).sum(axis=0)) > st["nl_half_skin"]
+        now = (s.neighbor_builds, s.neighbor_local_updates)
+        if now[0] > counts[0]:
+            built += 1
+            assert left.any()
             assert np.array_equal(new["nl_ref_pos"], new["pos"])
+        elif now[1] > counts[1]:
+            updated += 1
+            assert left.any()
+            # moved: the references now at their grains; the others as they
+            # were, up to the box lengths of a wrap
+            d = np.sqrt((displacement(new["pos"], st["nl_ref_pos"]) ** 2).sum(axis=0))
+            moved = d > 0.8 * st["nl_half_skin"]
+            ref, at = new["nl_ref_pos"].reshape(3, -1), new["pos"].reshape(3, -1)
+            assert np.array_equal(ref[:, moved], at[:, moved])
+            assert np.abs(displacement(new["nl_ref_pos"], st["nl_ref_pos"])[:, ~moved]).max() < 1e-12 * L
+            listed_pairs_are_those_within_reach(s)
         else:
-            assert excess <= 0
-        builds, st = s.neighbor_builds, new
-    assert rebuilt >= 5
+            assert not left.any()
+        counts, st = now, new
+    if drift[0]:  # every grain as fast: too many at once for a local update (60 builds)
+        assert built >= 20
+    else:  # a few fast grains leave their skins one or two at a time (53 local updates)
+        assert updated >= 20
     if drift[0]:  # 41 of the 150 cross in x within the 600 steps
         assert (s.get_state()["image_x"] != 0).sum() >= 30
+
+
+def test_a_loaded_state_goes_on_through_local_updates_as_the_run():
+    """A run and the same state loaded afresh go on to the bit alike through
+    local list updates: the loaded System has no grid of a last build, so
+    its first update makes one, and finds the same pairs (an owner's new
+    entries come in partner order, whatever the grid)."""
+    rng = np.random.default_rng(8)
+    L = 8 * D_M
+    p = params(L, L, 8 * D_M, dt=DT)
+    pos, vel = random_gas(150, L, rng, speed=0.5)
+    vel[:100] *= 0.05  # a few fast grains leave their skins one or two at a time
+    s = system(p, pos, np.full(150, D_M), vel=vel)
+    s.advance(100)
+    loaded = system(p, pos, np.full(150, D_M))
+    loaded.set_state(**s.get_state())
+    builds, updates = s.neighbor_builds, s.neighbor_local_updates
+    s.advance(300)
+    loaded.advance(300)
+    assert s.neighbor_local_updates - updates >= 10, (s.neighbor_builds - builds, s.neighbor_local_updates - updates)
+    a, b = s.get_state(), loaded.get_state()
+    for key in ("pos", "vel", "omega", "nl_start", "nl_index", "nl_history", "nl_ref_pos", "nl_half_skin"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
 def test_a_reference_across_the_box_from_its_grain_is_brought_to_it():

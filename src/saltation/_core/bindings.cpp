@@ -195,6 +195,7 @@ NB_MODULE(_core, m) {
         .def_prop_ro("steps", [](const System& s) { return s.steps; })
         .def_prop_ro("params", [](const System& s) { return s.params; })
         .def_prop_ro("neighbor_builds", [](const System& s) { return s.neighbors.builds; })
+        .def_prop_ro("neighbor_local_updates", [](const System& s) { return s.neighbors.local_updates; })
         .def_prop_ro("memory_bytes", &System::memory_bytes)
         .def_prop_ro("overlapping_pairs", &System::overlapping_pairs,
                      "Overlapping grain pairs at the last force evaluation (the floor not counted).")

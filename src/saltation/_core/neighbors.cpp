@@ -1,6 +1,7 @@
 #include "neighbors.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <climits>
 #include <cmath>
 #include <stdexcept>
@@ -15,29 +16,16 @@
 namespace saltation {
 
 namespace {
-
-struct Grid {
-    int nx, ny;
-    double cx, cy, cz;  // cell sides (m)
-    uint64_t mask;      // buckets - 1
-
-    int64_t cell_id(int ix, int iy, int64_t iz) const {
-        // iz >= -1 (grains may dip slightly below the floor)
-        return (iz + 1) * (int64_t)nx * ny + (int64_t)iy * nx + ix;
+// The neighbour rows c - k .. c + k of row c among count (periodic), each
+// once: all of them when 2k + 1 >= count.
+void rows_around(int c, int k, int count, std::vector<int>& out) {
+    out.clear();
+    if (2 * k + 1 >= count) {
+        for (int q = 0; q < count; ++q) out.push_back(q);
+    } else {
+        for (int q = c - k; q <= c + k; ++q) out.push_back((q % count + count) % count);
     }
-    void coords(int64_t id, int& ix, int& iy, int64_t& iz) const {  // cell_id inverted
-        const int64_t plane = (int64_t)nx * ny;
-        iz = id / plane - 1;
-        const int64_t in_plane = id - (iz + 1) * plane;
-        iy = (int)(in_plane / nx);
-        ix = (int)(in_plane - (int64_t)iy * nx);
-    }
-    // Cells of consecutive ids (along x) fall in consecutive buckets, so that
-    // a row of three cells is one range of the bucket order; cells whose ids
-    // differ by a multiple of the bucket count (far apart in z) share one.
-    uint32_t bucket(int64_t id) const { return (uint32_t)((uint64_t)id & mask); }
-};
-
+}
 }  // namespace
 
 void NeighborList::bring_references_to_grains(int n, const double* pos, double lx, double ly) {
@@ -52,12 +40,52 @@ void NeighborList::bring_references_to_grains(int n, const double* pos, double l
     }
 }
 
+NeighborList::Grid NeighborList::grid_for(int n, const double* radius, const Box& box, double& h_wide,
+                                          double& cut) const {
+    // Cells fit the pairs of grains with h <= kWideHalfSkin d_max: each such
+    // pair is found in the 27 cells around its owner. The few wider grains
+    // (fast ones) search more cells and find all their own pairs, so that
+    // they do not widen every grain's search.
+    double dmax = 0.0;
+    for (int i = 0; i < n; ++i) dmax = std::max(dmax, 2.0 * radius[i]);
+    h_wide = kWideHalfSkin * dmax;
+    cut = 0.0;
+    for (int i = 0; i < n; ++i)
+        cut = std::max(cut, 2.0 * (radius[i] + std::min(half_skin[i], h_wide)));
+    Grid g;
+    g.nx = std::max(1, (int)std::floor(box.lx / cut));
+    g.ny = std::max(1, (int)std::floor(box.ly / cut));
+    if (g.nx < 3 || g.ny < 3)
+        throw std::invalid_argument(kNarrowBoxMessage);
+    g.lx = box.lx;
+    g.ly = box.ly;
+    g.cx = box.lx / g.nx;
+    g.cy = box.ly / g.ny;
+    g.cz = cut;
+    uint64_t buckets = 1;
+    while (buckets < 2 * (uint64_t)std::max(n, 1)) buckets <<= 1;
+    g.mask = buckets - 1;
+    return g;
+}
+
+void NeighborList::link_all(int n, const double* radius, const Grid& g, double cut) {
+    grid_ = g;
+    cell_reach_ = 0.5 * cut;
+    bucket_head_.assign(g.mask + 1, -1);
+    next_in_bucket_.assign(n, -1);
+    cell_of_.resize(n);
+    wide_.clear();
+    for (int i = 0; i < n; ++i) link(i, radius);
+    grid_valid_ = true;
+}
+
 void NeighborList::set_half_skin(int n, const double* h, const uint8_t* frozen) {
+    grid_valid_ = false;  // until build() links the grains anew
     half_skin.resize(n);
-    min_half_skin = INFINITY;
+    skin_room = INFINITY;
     for (int i = 0; i < n; ++i) {
         half_skin[i] = frozen[i] ? 0.0 : h[i];
-        if (!frozen[i]) min_half_skin = std::min(min_half_skin, h[i]);
+        if (!frozen[i]) skin_room = std::min(skin_room, h[i]);
     }
 }
 
@@ -68,28 +96,10 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     const double* z = pos + 2 * n;
     set_half_skin(n, h, frozen);
 
-    // Cells fit the pairs of grains with h <= kWideHalfSkin d_max: each such
-    // pair is found in the 27 cells around its owner. The few wider grains
-    // (fast ones) search more cells and find all their own pairs, so that
-    // they do not widen every grain's search.
-    double dmax = 0.0;
-    for (int i = 0; i < n; ++i) dmax = std::max(dmax, 2.0 * radius[i]);
-    const double h_wide = kWideHalfSkin * dmax;
-    double cut = 0.0;
-    for (int i = 0; i < n; ++i)
-        cut = std::max(cut, 2.0 * (radius[i] + std::min(half_skin[i], h_wide)));
+    double h_wide, cut;
+    const Grid g = grid_for(n, radius, box, h_wide, cut);
     auto is_wide = [&](int i) { return half_skin[i] > h_wide; };
-    Grid g;
-    g.nx = std::max(1, (int)std::floor(box.lx / cut));
-    g.ny = std::max(1, (int)std::floor(box.ly / cut));
-    if (g.nx < 3 || g.ny < 3)
-        throw std::invalid_argument(kNarrowBoxMessage);
-    g.cx = box.lx / g.nx;
-    g.cy = box.ly / g.ny;
-    g.cz = cut;
-    uint64_t buckets = 1;
-    while (buckets < 2 * (uint64_t)std::max(n, 1)) buckets <<= 1;
-    g.mask = buckets - 1;
+    const uint64_t buckets = g.mask + 1;
 
     // Hash every grain into its cell (counting sort by bucket; stable in i).
     cell_of_.resize(n);
@@ -97,10 +107,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     bucket_start_.assign(buckets + 1, 0);
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) {
-        int ix = std::min(g.nx - 1, std::max(0, (int)std::floor(x[i] / g.cx)));
-        int iy = std::min(g.ny - 1, std::max(0, (int)std::floor(y[i] / g.cy)));
-        int64_t iz = std::max<int64_t>(-1, (int64_t)std::floor(z[i] / g.cz));
-        cell_of_[i] = g.cell_id(ix, iy, iz);
+        cell_of_[i] = g.cell_at(x[i], y[i], z[i]);
         bucket_of_[i] = g.bucket(cell_of_[i]);
     }
     for (int i = 0; i < n; ++i) bucket_start_[bucket_of_[i] + 1]++;
@@ -245,14 +252,6 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     // mobile grain against a frozen one, as in the half list. Sorted, so
     // that the list does not depend on the thread count.
     std::vector<std::pair<int32_t, int32_t>> wide_pairs;
-    auto columns = [](int c, int k, int count, std::vector<int>& out) {
-        out.clear();
-        if (2 * k + 1 >= count) {
-            for (int q = 0; q < count; ++q) out.push_back(q);
-        } else {
-            for (int q = c - k; q <= c + k; ++q) out.push_back((q % count + count) % count);
-        }
-    };
     std::vector<int> jxs, jys;
     for (int si = 0; si < n; ++si) {
         if (!(sorted_kind_[si] & kSlotWide)) continue;
@@ -262,8 +261,8 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
         int ix, iy;
         int64_t iz;
         g.coords(sorted_cell_[si], ix, iy, iz);
-        columns(ix, k, g.nx, jxs);
-        columns(iy, k, g.ny, jys);
+        rows_around(ix, k, g.nx, jxs);
+        rows_around(iy, k, g.ny, jys);
         for (int64_t jz = std::max<int64_t>(-1, iz - k); jz <= iz + k; ++jz)
             for (const int jy : jys)
                 for (const int jx : jxs) {
@@ -370,6 +369,7 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
 
     ref_pos.assign(pos, pos + 3 * (size_t)n);
     moved_bound = 0.0;
+    link_all(n, radius, g, cut);  // the grid, kept for update_around
     // The previous list and the sorted copies are only needed during a build.
     std::vector<double>().swap(sorted_pos_);
     std::vector<int64_t>().swap(sorted_cell_);
@@ -381,7 +381,200 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     ++builds;
 }
 
+void NeighborList::link(int i, const double* radius) {
+    const double* x = ref_pos.data();
+    const size_t n = next_in_bucket_.size();
+    if (radius[i] + half_skin[i] > cell_reach_) {
+        cell_of_[i] = kWideCell;
+        wide_.push_back(i);
+        return;
+    }
+    // The cell of the reference brought into the box (it follows the
+    // grain's wraps, NeighborList::ref_pos).
+    const double rx = x[i] - grid_.lx * std::floor(x[i] / grid_.lx);
+    const double ry = x[n + i] - grid_.ly * std::floor(x[n + i] / grid_.ly);
+    cell_of_[i] = grid_.cell_at(rx, ry, x[2 * n + i]);
+    int32_t& head = bucket_head_[grid_.bucket(cell_of_[i])];
+    next_in_bucket_[i] = head;
+    head = i;
+}
+
+void NeighborList::unlink(int i) {
+    if (cell_of_[i] == kWideCell) {
+        wide_.erase(std::find(wide_.begin(), wide_.end(), i));
+        return;
+    }
+    int32_t* at = &bucket_head_[grid_.bucket(cell_of_[i])];
+    while (*at != i) at = &next_in_bucket_[*at];
+    *at = next_in_bucket_[i];
+}
+
+void NeighborList::add_pairs_around(int g, const double* radius, const uint8_t* frozen, const Box& box,
+                                    const std::vector<uint8_t>& moved,
+                                    std::vector<std::pair<int32_t, int32_t>>& near) const {
+    const size_t n = next_in_bucket_.size();
+    const double* rx = ref_pos.data();
+    const double* ry = rx + n;
+    const double* rz = ry + n;
+    const double reach_g = radius[g] + half_skin[g];
+    // build()'s test (within_reach), on the references
+    const auto consider = [&](int j) {
+        if (j == g || (moved[j] && j < g)) return;
+        const double dx = min_image(rx[g] - rx[j], box.lx);
+        const double dy = min_image(ry[g] - ry[j], box.ly);
+        const double dz = rz[g] - rz[j];
+        const double rc = reach_g + (radius[j] + half_skin[j]);
+        if (dx * dx + dy * dy + dz * dz < rc * rc) {
+            if (frozen[j] || g < j) near.emplace_back(g, j);
+            else near.emplace_back(j, g);
+        }
+    };
+    // The grid's grains reach at most cell_reach_, and cells are at least
+    // cz = 2 cell_reach_ wide: those within reach lie k cells around.
+    const int k = (int)std::ceil((reach_g + cell_reach_) / grid_.cz);
+    int ix, iy;
+    int64_t iz;
+    grid_.coords(grid_.cell_at(rx[g], ry[g], rz[g]), ix, iy, iz);
+    std::vector<int> jxs, jys;
+    rows_around(ix, k, grid_.nx, jxs);
+    rows_around(iy, k, grid_.ny, jys);
+    for (int64_t jz = std::max<int64_t>(-1, iz - k); jz <= iz + k; ++jz)
+        for (const int jy : jys)
+            for (const int jx : jxs) {
+                const int64_t cell = grid_.cell_id(jx, jy, jz);
+                for (int j = bucket_head_[grid_.bucket(cell)]; j >= 0; j = next_in_bucket_[j])
+                    if (cell_of_[j] == cell) consider(j);
+            }
+    for (const int j : wide_) consider(j);
+}
+
+std::vector<int64_t> NeighborList::update_around(int n, const double* radius, const uint8_t* frozen,
+                                                 const Box& box, const double* pos,
+                                                 const std::vector<int32_t>& moved,
+                                                 const std::vector<double>& h_moved) {
+    if (!grid_valid_) {  // a list loaded or renumbered since the last build
+        double h_wide, cut;
+        link_all(n, radius, grid_for(n, radius, box, h_wide, cut), cut);
+    }
+    double* ref = ref_pos.data();
+    std::vector<uint8_t> is_moved(n, 0);
+    for (size_t q = 0; q < moved.size(); ++q) {
+        const int g = moved[q];
+        is_moved[g] = 1;
+        unlink(g);
+        for (int c = 0; c < 3; ++c) ref[c * (size_t)n + g] = pos[c * (size_t)n + g];
+        half_skin[g] = h_moved[q];
+        link(g, radius);
+    }
+    std::vector<std::pair<int32_t, int32_t>> near;  // the moved grains' pairs, by owner
+    for (const int g : moved) add_pairs_around(g, radius, frozen, box, is_moved, near);
+    std::sort(near.begin(), near.end());
+
+    // The owners whose entries change: those of a pair in `near`, and those
+    // listing a moved grain. The others' entries are copied as they are.
+    const int64_t e_old = entries();
+    std::vector<uint8_t> affected(n, 0);
+    for (const auto& pair : near) affected[pair.first] = 1;
+    for (int i = 0; i < n; ++i) {
+        uint8_t any = is_moved[i];
+        for (int64_t k = start[i]; k < start[i + 1]; ++k) any |= is_moved[index[k]];
+        affected[i] |= any;
+    }
+    // An affected owner's entries: those of pairs without a moved grain,
+    // and those of moved grains still within reach, kept in order; then its
+    // pairs of `near` not listed before. A pair no longer within reach is
+    // not in contact, so it has no history to keep.
+    std::vector<uint8_t> listed(near.size(), 0);  // near[q] was in the list
+    std::vector<uint8_t> keep(e_old, 1);
+    AlignedVector<int64_t>& new_start = spare_start_;
+    new_start.resize(n + 1);
+    new_start[0] = 0;
+    size_t next = 0;
+    for (int i = 0; i < n; ++i) {
+        int64_t count = start[i + 1] - start[i];
+        if (affected[i]) {
+            const size_t first = next;
+            while (next < near.size() && near[next].first == i) ++next;
+            count += (int64_t)(next - first);
+            for (int64_t k = start[i]; k < start[i + 1]; ++k) {
+                const int j = index[k];
+                if (!is_moved[i] && !is_moved[j]) continue;
+                size_t q = first;
+                while (q < next && near[q].second != j) ++q;
+                if (q < next) listed[q] = 1;  // counted in near
+                else keep[k] = 0;
+                --count;
+            }
+        }
+        new_start[i + 1] = new_start[i] + count;
+    }
+    const int64_t e = new_start[n];
+    AlignedVector<int32_t>& new_index = spare_index_;
+    AlignedVector<int32_t>& new_owner = spare_owner_;
+    AlignedVector<double>& new_history = spare_history_;
+    AlignedVector<double>& new_coef = spare_coef_;
+    AlignedVector<uint8_t>& new_to_frozen = spare_to_frozen_;
+    new_index.resize(e);
+    new_owner.resize(e);
+    new_history.resize(3 * (size_t)e);
+    new_coef.resize(e);
+    new_to_frozen.resize(e + 3);
+    std::fill_n(new_to_frozen.begin() + e, 3, 0);  // padding, as index_pairs
+    // Entry k (kept) to entry out; raw pointers, so that the loops over the
+    // unaffected owners' entries run without reloading them.
+    const int32_t* __restrict index_in = index.data();
+    const int32_t* __restrict owner_in = owner.data();
+    const uint8_t* __restrict to_frozen_in = to_frozen.data();
+    const double* __restrict coef_in = pair_coef.data();
+    const double* __restrict history_in = history.data();
+    int32_t* __restrict index_out = new_index.data();
+    int32_t* __restrict owner_out = new_owner.data();
+    uint8_t* __restrict to_frozen_out = new_to_frozen.data();
+    double* __restrict coef_out = new_coef.data();
+    double* __restrict history_out = new_history.data();
+    const auto copy = [&](int64_t k, int64_t out) {
+        index_out[out] = index_in[k];
+        owner_out[out] = owner_in[k];
+        to_frozen_out[out] = to_frozen_in[k];
+        coef_out[out] = coef_in[k];
+        for (int c = 0; c < 3; ++c) history_out[c * e + out] = history_in[c * e_old + k];
+    };
+    std::vector<int64_t> added;
+    int span = 0;  // the first owner of the run of unaffected owners before i
+    next = 0;
+    for (int i = 0; i <= n; ++i) {
+        if (i < n && !affected[i]) continue;
+        const int64_t shift = new_start[span] - start[span];
+        for (int64_t k = start[span]; k < start[i]; ++k) copy(k, k + shift);
+        if (i == n) break;
+        int64_t out = new_start[i];
+        for (int64_t k = start[i]; k < start[i + 1]; ++k)
+            if (keep[k]) copy(k, out++);
+        for (; next < near.size() && near[next].first == i; ++next) {
+            if (listed[next]) continue;
+            const int j = near[next].second;
+            index_out[out] = j;
+            owner_out[out] = i;
+            to_frozen_out[out] = frozen[j];
+            for (int c = 0; c < 3; ++c) history_out[c * e + out] = 0.0;
+            added.push_back(out++);
+        }
+        span = i + 1;
+    }
+    start.swap(new_start);
+    index.swap(new_index);
+    owner.swap(new_owner);
+    history.swap(new_history);
+    pair_coef.swap(new_coef);
+    to_frozen.swap(new_to_frozen);
+    slid.assign(e, 0);
+    find_partitions(n);
+    ++local_updates;
+    return added;
+}
+
 void NeighborList::renumber(int n, const int32_t* slot, const uint8_t* frozen) {
+    grid_valid_ = false;  // indexed by the old numbers
     const int64_t e = entries();
     struct Entry {
         int32_t owner, partner;
@@ -432,7 +625,12 @@ void NeighborList::index_pairs(int n, const uint8_t* frozen) {
             owner[k] = i;
             to_frozen[k] = frozen[index[k]];
         }
+    find_partitions(n);
+}
+
+void NeighborList::find_partitions(int n) {
     // Equal shares of the entries, and the grains each share touches.
+    const int64_t e = entries();
 #pragma omp parallel for schedule(static)
     for (int p = 0; p < kPartitions; ++p) {
         Partition& part = partitions[p];
@@ -475,7 +673,11 @@ size_t NeighborList::memory_bytes() const {
            sorted_pos_.capacity() * sizeof(double) + sorted_cell_.capacity() * sizeof(int64_t) +
            sorted_kind_.capacity() +
            old_start_.capacity() * sizeof(int64_t) + old_index_.capacity() * sizeof(int32_t) +
-           old_history_.capacity() * sizeof(double);
+           old_history_.capacity() * sizeof(double) +
+           (bucket_head_.capacity() + next_in_bucket_.capacity() + wide_.capacity()) * sizeof(int32_t) +
+           spare_start_.capacity() * sizeof(int64_t) +
+           (spare_index_.capacity() + spare_owner_.capacity()) * sizeof(int32_t) +
+           (spare_history_.capacity() + spare_coef_.capacity()) * sizeof(double) + spare_to_frozen_.capacity();
 }
 
 }  // namespace saltation

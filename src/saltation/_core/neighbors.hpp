@@ -19,6 +19,7 @@
 // then get room without lengthening the lists of the bed at rest around it;
 // frozen grains never move and get h = 0.
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -66,14 +67,19 @@ public:
     // follow their grains' periodic wraps in x and y (the drift moves both
     // by a box length), so that position - reference is the displacement.
     AlignedVector<double> ref_pos;
-    // Half skin h of each grain at the last build (m), and the smallest h of
-    // a mobile grain (infinite if none).
+    // Half skin h of each grain at its reference (m).
     AlignedVector<double> half_skin;
-    double min_half_skin = INFINITY;
-    int64_t builds = 0;
-    // An upper bound on how far any grain moved since the last build (m):
+    // The least room a mobile grain had left in its skin at the last
+    // renewal of the list, the smallest h - |x - x_ref| (m; infinite if no
+    // mobile grain): the smallest h after a build (set_half_skin), set by
+    // System after an update (update_around).
+    double skin_room = INFINITY;
+    int64_t builds = 0;          // full builds (build())
+    int64_t local_updates = 0;  // update_around()
+    // An upper bound on how far any grain moved since the last renewal (m):
     // the sum over steps of dt max|v|, kept by System; infinite when unknown
-    // (ref_pos set from outside).
+    // (ref_pos set from outside). While it is below skin_room, no grain can
+    // have left its skin.
     double moved_bound = INFINITY;
     // Derived from start and index by index_pairs(): the grain owning each
     // entry, whether its partner is frozen, and the entries split into
@@ -114,8 +120,26 @@ public:
     // the half skins h (m, n values; see set_half_skin).
     void build(int n, const double* pos, const double* radius, const uint8_t* frozen,
                const Box& box, const double* h);
+    // The list anew around the grains `moved` alone (mobile, in increasing
+    // order), each of which gets its position pos (SoA) as reference and the
+    // half skin h_moved[q] (m): their pairs are found again in the grid of
+    // the last build against the references of all the others, and every
+    // other entry is kept with its history. The list then holds exactly the
+    // pairs whose references lie within (r_i + h_i) + (r_j + h_j), as after
+    // a build with these references, so it holds every contact while each
+    // grain stands within its h of its own reference, though the references
+    // are no longer all of one step. Far cheaper than build() for a few
+    // grains (docs/benchmarks/README.md, item 33). An owner's entries: its
+    // kept ones in their order, then its new ones by partner. Returns the
+    // new entries (their history 0; pair_coef left for the caller). Only
+    // when can_update_locally(n).
+    std::vector<int64_t> update_around(int n, const double* radius, const uint8_t* frozen, const Box& box,
+                                       const double* pos, const std::vector<int32_t>& moved,
+                                       const std::vector<double>& h_moved);
+    bool can_update_locally(int n) const { return ref_pos.size() == 3 * (size_t)n && half_skin.size() == (size_t)n; }
     // Store the half skins h (m, n values) the list was built with; those of
-    // frozen grains are stored as 0.
+    // frozen grains are stored as 0. Forgets the grid of the last build
+    // (update_around).
     void set_half_skin(int n, const double* h, const uint8_t* frozen);
     // Move each reference more than half a box length from its grain's
     // position pos (SoA, 3n; a state saved before the references followed
@@ -126,6 +150,68 @@ public:
     size_t memory_bytes() const;
 
 private:
+    // Cells of a build (build()): boxes cx x cy x cz, numbered along x, then
+    // y, then z from iz = -1 (grains may dip slightly below the floor).
+    struct Grid {
+        int nx = 0, ny = 0;
+        double lx = 0.0, ly = 0.0;            // the box (m)
+        double cx = 0.0, cy = 0.0, cz = 0.0;  // cell sides (m)
+        uint64_t mask = 0;                    // buckets - 1
+
+        int64_t cell_id(int ix, int iy, int64_t iz) const { return (iz + 1) * (int64_t)nx * ny + (int64_t)iy * nx + ix; }
+        void coords(int64_t id, int& ix, int& iy, int64_t& iz) const {  // cell_id inverted
+            const int64_t plane = (int64_t)nx * ny;
+            iz = id / plane - 1;
+            const int64_t in_plane = id - (iz + 1) * plane;
+            iy = (int)(in_plane / nx);
+            ix = (int)(in_plane - (int64_t)iy * nx);
+        }
+        int64_t cell_at(double x, double y, double z) const {
+            const int ix = std::min(nx - 1, std::max(0, (int)std::floor(x / cx)));
+            const int iy = std::min(ny - 1, std::max(0, (int)std::floor(y / cy)));
+            return cell_id(ix, iy, std::max<int64_t>(-1, (int64_t)std::floor(z / cz)));
+        }
+        // Cells of consecutive ids (along x) fall in consecutive buckets, so that
+        // a row of three cells is one range of the bucket order; cells whose ids
+        // differ by a multiple of the bucket count (far apart in z) share one.
+        uint32_t bucket(int64_t id) const { return (uint32_t)((uint64_t)id & mask); }
+    };
+    // The pairs within reach of grain g's reference, (owner, partner) as in
+    // the half list, appended to near, but for those with a grain of
+    // `moved` below g (update_around).
+    void add_pairs_around(int g, const double* radius, const uint8_t* frozen, const Box& box,
+                          const std::vector<uint8_t>& moved,
+                          std::vector<std::pair<int32_t, int32_t>>& near) const;
+    // The cells of a build with these half skins: boxes of side >= cut,
+    // twice the largest reach of a grain that is not wide (h <= h_wide).
+    Grid grid_for(int n, const double* radius, const Box& box, double& h_wide, double& cut) const;
+    // Every grain linked into grid g, of cells fit for reach cut / 2 (the grid's state below).
+    void link_all(int n, const double* radius, const Grid& g, double cut);
+    // Link grain i into the grid at its reference (reach r + h at most
+    // cell_reach_), else into wide_; and back out.
+    void link(int i, const double* radius);
+    void unlink(int i);
+    // The entries split into kPartitions shares (index_pairs).
+    void find_partitions(int n);
+
+    // The grid of the last build, kept for update_around: each grain whose
+    // reach is at most cell_reach_ is linked into the bucket of its
+    // reference's cell (bucket_head_, next_in_bucket_; cell_of_), the others
+    // are listed in wide_ (cell_of_ kWideCell). Invalid (grid_valid_ false)
+    // once the grains are renumbered or a list is loaded: update_around then
+    // makes a grid of its own, which finds the same pairs.
+    static constexpr int64_t kWideCell = INT64_MIN;
+    Grid grid_;
+    double cell_reach_ = 0.0;
+    bool grid_valid_ = false;
+    std::vector<int32_t> bucket_head_, next_in_bucket_, wide_;
+    // update_around writes the list anew into these and swaps them in: kept
+    // between updates, so that an update neither allocates nor faults in
+    // fresh pages.
+    AlignedVector<int64_t> spare_start_;
+    AlignedVector<int32_t> spare_index_, spare_owner_;
+    AlignedVector<double> spare_history_, spare_coef_;
+    AlignedVector<uint8_t> spare_to_frozen_;
     // Scratch: the bucket table (kept between builds) and the previous list
     // (held during a build only).
     std::vector<int64_t> cell_of_;

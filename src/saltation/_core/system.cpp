@@ -148,44 +148,78 @@ void System::ensure_neighbors() {
 }
 
 void System::rebuild_if_moved(double excess) {
-    if (excess > 0.0) {
-        const Box box{params.lx, params.ly, params.lz};
-        const std::vector<double> h = choose_half_skins();
-        neighbors.build(n, pos.data(), radius.data(), frozen.data(), box, h.data());
-        fill_pair_coefficients();
-    }
+    if (!(excess > 0.0)) return;
+    // Infinite: no list, or positions set from outside.
+    if (std::isfinite(excess) && neighbors.can_update_locally(n) && update_list_locally()) return;
+    const Box box{params.lx, params.ly, params.lz};
+    std::vector<double> h(n);
+    for (int i = 0; i < n; ++i) h[i] = half_skin_of(i);
+    neighbors.build(n, pos.data(), radius.data(), frozen.data(), box, h.data());
+    fill_pair_coefficients();
 }
 
-std::vector<double> System::choose_half_skins() const {
+bool System::update_list_locally() {
+    // The grains past kLocalUpdateReach of their half skin. In saltation one
+    // grain at a time leaves its skin; a build gives every grain room anew,
+    // an update only those it takes, so the others leave theirs one by one
+    // soon after unless those close to it go with it (docs/benchmarks/README.md,
+    // item 33: 1 721 updates of 1 to 5 grains in 6 000 steps taking only
+    // those that left, 94 of 24 on average past 0.8).
+    const int most = std::max(kLocalUpdateGrains, n / kLocalUpdateShare);
+    std::vector<int32_t> moved;
+    std::vector<double> h;
+    double room = INFINITY;  // NeighborList::skin_room after the update
+    const size_t n2 = 2 * (size_t)n;
+    const double* ref = neighbors.ref_pos.data();
+    for (int i = 0; i < n; ++i) {
+        if (frozen[i]) continue;
+        const double dx = pos[i] - ref[i], dy = pos[n + i] - ref[n + i], dz = pos[n2 + i] - ref[n2 + i];
+        const double hi = neighbors.half_skin[i];
+        if (!(excess_of(dx, dy, dz, kLocalUpdateReach * hi) > 0.0)) {
+            room = std::min(room, hi - std::sqrt(dx * dx + dy * dy + dz * dz));
+            continue;
+        }
+        if ((int)moved.size() == most) return false;
+        moved.push_back(i);
+        h.push_back(half_skin_of(i));
+        room = std::min(room, h.back());
+    }
+    if (moved.empty()) return false;
+    const Box box{params.lx, params.ly, params.lz};
+    for (const int64_t k : neighbors.update_around(n, radius.data(), frozen.data(), box, pos.data(), moved, h))
+        neighbors.pair_coef[k] = pair_coefficient(neighbors.owner[k], neighbors.index[k]);
+    neighbors.skin_room = room;
+    neighbors.moved_bound = 0.0;
+    return true;
+}
+
+double System::half_skin_of(int i) const {
     // A grain at speed v crosses its half skin in about kStepsPerBuild steps;
     // slower grains get a shorter reach, so a bed at rest keeps short lists
-    // beside the fast grains of saltation. The rebuild criterion stays exact.
-    // 400 was the fastest of 50-800 on a saltating bed (docs/benchmarks/README.md):
-    // builds come about every 180 steps, as accelerating grains leave their skins.
+    // beside the fast grains of saltation. The renewal criterion stays exact.
+    // 400 was the fastest of 50-800 on a saltating bed with full builds only
+    // (docs/benchmarks/README.md), which came about every 180 steps as
+    // accelerating grains left their skins. With local updates (item 33),
+    // 1 600 lengthened that state's lists by 2.5 %.
     constexpr double kStepsPerBuild = 400.0;
     const double lo = 0.5 * params.skin_min, hi = 0.5 * params.skin;
-    std::vector<double> h(n);
-    for (int i = 0; i < n; ++i) {
-        const double v2 = vel[i] * vel[i] + vel[n + i] * vel[n + i] +
-                          vel[2 * (size_t)n + i] * vel[2 * (size_t)n + i];
-        h[i] = std::min(hi, std::max(lo, kStepsPerBuild * std::sqrt(v2) * params.dt));
-    }
-    return h;
+    const double v2 = vel[i] * vel[i] + vel[n + i] * vel[n + i] + vel[2 * (size_t)n + i] * vel[2 * (size_t)n + i];
+    return std::min(hi, std::max(lo, kStepsPerBuild * std::sqrt(v2) * params.dt));
 }
 
 void System::fill_pair_coefficients() {
     // m_eff = m_i m_j / (m_i + m_j), m_i against frozen grains (SI §S1.2); in
     // restitution mode store c_n = 2 zeta sqrt(kn m_eff), else m_eff itself.
-    const bool rest = params.contact.use_restitution;
     neighbors.pair_coef.resize(neighbors.index.size());
 #pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-        for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k) {
-            const int j = neighbors.index[k];
-            const double meff = frozen[j] ? mass[i] : mass[i] * mass[j] / (mass[i] + mass[j]);
-            neighbors.pair_coef[k] = rest ? damping_for(meff).cn : meff;
-        }
-    }
+    for (int i = 0; i < n; ++i)
+        for (int64_t k = neighbors.start[i]; k < neighbors.start[i + 1]; ++k)
+            neighbors.pair_coef[k] = pair_coefficient(i, neighbors.index[k]);
+}
+
+double System::pair_coefficient(int i, int j) const {
+    const double meff = frozen[j] ? mass[i] : mass[i] * mass[j] / (mass[i] + mass[j]);
+    return params.contact.use_restitution ? damping_for(meff).cn : meff;
 }
 
 namespace {
@@ -322,13 +356,13 @@ double System::drift_range_of(int lo, int hi) {
 }
 
 double System::unmeasured_motion_limit() const {
-    // While the bound on the motion since the list build is well below the
-    // smallest half skin, the drift only tracks the largest speed: no grain
-    // can have moved far enough to need a new list, and the displacements
-    // need not be measured. Past 0.9 of it (room for rounding) they are,
-    // every step, until the next build; the list is rebuilt on exactly the
-    // same steps.
-    return 0.9 * neighbors.min_half_skin;
+    // While the bound on the motion since the list was renewed is well below
+    // the least room a grain then had in its skin, the drift only tracks the
+    // largest speed: no grain can have moved far enough to need a new list,
+    // and the displacements need not be measured. Past 0.9 of it (room for
+    // rounding) they are, every step, until the next renewal; the list is
+    // renewed on exactly the same steps.
+    return 0.9 * neighbors.skin_room;
 }
 
 bool System::drift_is_exact() const {

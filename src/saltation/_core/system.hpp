@@ -106,6 +106,7 @@ public:
 
     // Per-pair damping data of the current neighbour list (after a build or a state load).
     void fill_pair_coefficients();
+    double pair_coefficient(int i, int j) const;  // of pair_coef, entry i -> j
     // Bed height h0 (DESIGN §2.4): evaluated now, stored in wind.h0.
     void update_bed_height();
     double time = 0.0;
@@ -157,8 +158,16 @@ private:
     }
     double largest_excess() const;
     void ensure_neighbors();
-    void rebuild_if_moved(double excess);  // rebuild the list if excess > 0
-    std::vector<double> choose_half_skins() const;  // m, per grain
+    // If excess > 0 (a grain left its skin): update_list_locally, or if it
+    // declines (or the list cannot be updated: no grid), a full build.
+    void rebuild_if_moved(double excess);
+    // The list updated around the grains past kLocalUpdateReach of their
+    // half skin (NeighborList::update_around), if they are at most
+    // max(kLocalUpdateGrains, n / kLocalUpdateShare); returns whether it was.
+    bool update_list_locally();
+    static constexpr double kLocalUpdateReach = 0.8;
+    static constexpr int kLocalUpdateGrains = 16, kLocalUpdateShare = 32;
+    double half_skin_of(int i) const;  // m, for a list build now
     void sample_scalars();
     void sample_profiles();
     void track_hop(int i);
