@@ -16,6 +16,15 @@
 namespace saltation {
 
 namespace {
+// v resized to size, its capacity grown by 1/32 over it when it must grow:
+// std::vector would double it, and update_around's arrays and their spares
+// would then take up to twice the list's memory.
+template <class V>
+void resize_with_little_room(V& v, size_t size) {
+    if (v.capacity() < size) v.reserve(size + size / 32);
+    v.resize(size);
+}
+
 // The neighbour rows c - k .. c + k of row c among count (periodic), each
 // once: all of them when 2k + 1 >= count.
 void rows_around(int c, int k, int count, std::vector<int>& out) {
@@ -487,7 +496,7 @@ std::vector<int64_t> NeighborList::update_around(int n, const double* radius, co
     std::vector<uint8_t> listed(near.size(), 0);  // near[q] was in the list
     std::vector<uint8_t> keep(e_old, 1);
     AlignedVector<int64_t>& new_start = spare_start_;
-    new_start.resize(n + 1);
+    resize_with_little_room(new_start, n + 1);
     new_start[0] = 0;
     size_t next = 0;
     for (int i = 0; i < n; ++i) {
@@ -514,11 +523,11 @@ std::vector<int64_t> NeighborList::update_around(int n, const double* radius, co
     AlignedVector<double>& new_history = spare_history_;
     AlignedVector<double>& new_coef = spare_coef_;
     AlignedVector<uint8_t>& new_to_frozen = spare_to_frozen_;
-    new_index.resize(e);
-    new_owner.resize(e);
-    new_history.resize(3 * (size_t)e);
-    new_coef.resize(e);
-    new_to_frozen.resize(e + 3);
+    resize_with_little_room(new_index, e);
+    resize_with_little_room(new_owner, e);
+    resize_with_little_room(new_history, 3 * (size_t)e);
+    resize_with_little_room(new_coef, e);
+    resize_with_little_room(new_to_frozen, e + 3);
     std::fill_n(new_to_frozen.begin() + e, 3, 0);  // padding, as index_pairs
     // Entry k (kept) to entry out; raw pointers, so that the loops over the
     // unaffected owners' entries run without reloading them.
