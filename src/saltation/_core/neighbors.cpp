@@ -1,7 +1,6 @@
 #include "neighbors.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <climits>
 #include <cmath>
 #include <stdexcept>

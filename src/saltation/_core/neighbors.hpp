@@ -12,12 +12,14 @@
 // its frozen neighbours, so every pair is evaluated once. Frozen grains hold
 // no list, so frozen-frozen pairs never appear (SI §S1.2).
 //
-// The skin is per grain: the list holds every pair closer than
-// (r_i + h_i) + (r_j + h_j), h the grain's half skin, so it holds every
-// contact while each grain stands within its own h of where it was at the
-// build (an unlisted pair was more than h_i + h_j apart). A fast grain can
-// then get room without lengthening the lists of the bed at rest around it;
-// frozen grains never move and get h = 0.
+// The skin is per grain: the list holds every pair whose references (where
+// the grains were when the list was last renewed around them) are closer
+// than (r_i + h_i) + (r_j + h_j), h the grain's half skin, so it holds
+// every contact while each grain stands within its own h of its reference
+// (an unlisted pair was more than h_i + h_j apart). A fast grain can then
+// get room without lengthening the lists of the bed at rest around it;
+// frozen grains never move and get h = 0. A build renews every reference; a
+// local update (update_around) only those of the few grains that need it.
 #pragma once
 #include <algorithm>
 #include <cmath>
