@@ -7,7 +7,7 @@ tiled 10 times along x. The tiles are copies, so their grains leave their
 skins on the same steps, and the big bed rebuilds its lists as seldom as
 one tile. This script perturbs every grain's velocity by a relative
 --noise, runs --steps steps with the wind's feedback in windows of 20 000
-(printing the list builds per window, the cost per particle-step and the
+(printing the list builds and local updates per window, the cost per particle-step and the
 largest velocity difference between the first two tiles), then times
 8 000 steps of the state it reached with run.skin_min_dm = 0.005, 0.01 and
 0.02 d_m (builds, cost, and one list build alone). The 3 000-grain state
@@ -73,25 +73,25 @@ def main():
     s = system_from_state(big_params(dt, bd.SMALL.run.skin_min_dm), st, bd.SMALL.grains.density)
     per_tile = s.n // bd.TILES
     for done in range(WINDOW, a.steps + 1, WINDOW):
-        b0, t = s.neighbor_builds, time.perf_counter()
+        b0, u0, t = s.neighbor_builds, s.neighbor_local_updates, time.perf_counter()
         s.advance(WINDOW)
         cost = (time.perf_counter() - t) / WINDOW / s.n
-        builds = s.neighbor_builds - b0
+        builds, updates = s.neighbor_builds - b0, s.neighbor_local_updates - u0
         v = s.velocities
         apart = np.abs(v[:per_tile] - v[per_tile:2 * per_tile]).max()
-        print(f"{done} steps: {builds} builds in {WINDOW} (every {WINDOW / max(builds, 1):.0f} steps), "
+        print(f"{done} steps: {builds} builds and {updates} local updates in {WINDOW}, "
               f"{cost:.3g} s/particle-step, tiles 0 and 1 differ by up to {apart:.2g} m/s", flush=True)
     apart_state = {"pos": s.positions, "vel": s.velocities, "omega": s.angular_velocities,
                    "radii": s.radii, "tau_p": s.wind_nodes_tau_p}
     for skin_min_dm in (0.005, 0.01, 0.02):
         t_s = system_from_state(big_params(dt, skin_min_dm), apart_state, bd.SMALL.grains.density)
         t_s.advance(500)
-        b0, t = t_s.neighbor_builds, time.perf_counter()
+        b0, u0, t = t_s.neighbor_builds, t_s.neighbor_local_updates, time.perf_counter()
         t_s.advance(8000)
         cost = (time.perf_counter() - t) / 8000 / t_s.n
-        builds = t_s.neighbor_builds - b0
-        print(f"run.skin_min_dm {skin_min_dm}: {cost:.3g} s/particle-step, {builds} builds in 8000 "
-              f"steps, one build {list_build_seconds(t_s, 10) * 1e3:.1f} ms, "
+        builds, updates = t_s.neighbor_builds - b0, t_s.neighbor_local_updates - u0
+        print(f"run.skin_min_dm {skin_min_dm}: {cost:.3g} s/particle-step, {builds} builds and {updates} "
+              f"local updates in 8000 steps, one build {list_build_seconds(t_s, 10) * 1e3:.1f} ms, "
               f"{t_s.memory_bytes / t_s.n:.0f} B/grain", flush=True)
 
 

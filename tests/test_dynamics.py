@@ -430,9 +430,10 @@ def test_list_rebuilt_exactly_when_a_grain_left_its_skin(drift):
 
 def test_a_loaded_state_goes_on_through_local_updates_as_the_run():
     """A run and the same state loaded afresh go on to the bit alike through
-    local list updates: the loaded System has no grid of a last build, so
-    its first update makes one, and finds the same pairs (an owner's new
-    entries come in partner order, whatever the grid)."""
+    local list updates, on 1 thread and on 2: the loaded System has no grid
+    of a last build, so its first update makes one, and finds the same
+    pairs (an owner's new entries come in partner order, whatever the grid
+    and the threads)."""
     rng = np.random.default_rng(8)
     L = 8 * D_M
     p = params(L, L, 8 * D_M, dt=DT)
@@ -443,8 +444,14 @@ def test_a_loaded_state_goes_on_through_local_updates_as_the_run():
     loaded = system(p, pos, np.full(150, D_M))
     loaded.set_state(**s.get_state())
     builds, updates = s.neighbor_builds, s.neighbor_local_updates
-    s.advance(300)
-    loaded.advance(300)
+    threads = _core.get_max_threads()
+    try:
+        _core.set_num_threads(1)
+        s.advance(300)
+        _core.set_num_threads(2)
+        loaded.advance(300)
+    finally:
+        _core.set_num_threads(threads)
     assert s.neighbor_local_updates - updates >= 10, (s.neighbor_builds - builds, s.neighbor_local_updates - updates)
     a, b = s.get_state(), loaded.get_state()
     for key in ("pos", "vel", "omega", "nl_start", "nl_index", "nl_history", "nl_ref_pos", "nl_half_skin"):

@@ -475,19 +475,27 @@ std::vector<int64_t> NeighborList::update_around(int n, const double* radius, co
         link(g, radius);
     }
     std::vector<std::pair<int32_t, int32_t>> near;  // the moved grains' pairs, by owner
-    for (const int g : moved) add_pairs_around(g, radius, frozen, box, is_moved, near);
-    std::sort(near.begin(), near.end());
+#pragma omp parallel
+    {
+        std::vector<std::pair<int32_t, int32_t>> mine;
+#pragma omp for schedule(dynamic, 4)
+        for (size_t q = 0; q < moved.size(); ++q) add_pairs_around(moved[q], radius, frozen, box, is_moved, mine);
+#pragma omp critical(near_pairs)
+        near.insert(near.end(), mine.begin(), mine.end());
+    }
+    std::sort(near.begin(), near.end());  // whatever the threads' order
 
     // The owners whose entries change: those of a pair in `near`, and those
     // listing a moved grain. The others' entries are copied as they are.
     const int64_t e_old = entries();
     std::vector<uint8_t> affected(n, 0);
-    for (const auto& pair : near) affected[pair.first] = 1;
+#pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) {
         uint8_t any = is_moved[i];
         for (int64_t k = start[i]; k < start[i + 1]; ++k) any |= is_moved[index[k]];
-        affected[i] |= any;
+        affected[i] = any;
     }
+    for (const auto& pair : near) affected[pair.first] = 1;
     // An affected owner's entries: those of pairs without a moved grain,
     // and those of moved grains still within reach, kept in order; then its
     // pairs of `near` not listed before. A pair no longer within reach is
@@ -547,27 +555,34 @@ std::vector<int64_t> NeighborList::update_around(int n, const double* radius, co
         coef_out[out] = coef_in[k];
         for (int c = 0; c < 3; ++c) history_out[c * e + out] = history_in[c * e_old + k];
     };
+    // Each owner writes its own entries, so the threads share the owners.
     std::vector<int64_t> added;
-    int span = 0;  // the first owner of the run of unaffected owners before i
-    next = 0;
-    for (int i = 0; i <= n; ++i) {
-        if (i < n && !affected[i]) continue;
-        const int64_t shift = new_start[span] - start[span];
-        for (int64_t k = start[span]; k < start[i]; ++k) copy(k, k + shift);
-        if (i == n) break;
-        int64_t out = new_start[i];
-        for (int64_t k = start[i]; k < start[i + 1]; ++k)
-            if (keep[k]) copy(k, out++);
-        for (; next < near.size() && near[next].first == i; ++next) {
-            if (listed[next]) continue;
-            const int j = near[next].second;
-            index_out[out] = j;
-            owner_out[out] = i;
-            to_frozen_out[out] = frozen[j];
-            for (int c = 0; c < 3; ++c) history_out[c * e + out] = 0.0;
-            added.push_back(out++);
+#pragma omp parallel
+    {
+        std::vector<int64_t> mine;  // this thread's new entries
+#pragma omp for schedule(static)
+        for (int i = 0; i < n; ++i) {
+            if (!affected[i]) {
+                const int64_t shift = new_start[i] - start[i];
+                for (int64_t k = start[i]; k < start[i + 1]; ++k) copy(k, k + shift);
+                continue;
+            }
+            int64_t out = new_start[i];
+            for (int64_t k = start[i]; k < start[i + 1]; ++k)
+                if (keep[k]) copy(k, out++);
+            size_t q = std::lower_bound(near.begin(), near.end(), std::make_pair(i, INT32_MIN)) - near.begin();
+            for (; q < near.size() && near[q].first == i; ++q) {
+                if (listed[q]) continue;
+                const int j = near[q].second;
+                index_out[out] = j;
+                owner_out[out] = i;
+                to_frozen_out[out] = frozen[j];
+                for (int c = 0; c < 3; ++c) history_out[c * e + out] = 0.0;
+                mine.push_back(out++);
+            }
         }
-        span = i + 1;
+#pragma omp critical(added_entries)
+        added.insert(added.end(), mine.begin(), mine.end());
     }
     start.swap(new_start);
     index.swap(new_index);
