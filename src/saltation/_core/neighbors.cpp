@@ -36,6 +36,19 @@ void rows_around(int c, int k, int count, std::vector<int>& out) {
 }
 }  // namespace
 
+template <class Visit>
+void NeighborList::Grid::for_cells_around(int64_t id, int k, Visit&& visit) const {
+    int ix, iy;
+    int64_t iz;
+    coords(id, ix, iy, iz);
+    std::vector<int> jxs, jys;
+    rows_around(ix, k, nx, jxs);
+    rows_around(iy, k, ny, jys);
+    for (int64_t jz = std::max<int64_t>(-1, iz - k); jz <= iz + k; ++jz)
+        for (const int jy : jys)
+            for (const int jx : jxs) visit(cell_id(jx, jy, jz));
+}
+
 void NeighborList::bring_references_to_grains(int n, const double* pos, double lx, double ly) {
     for (int axis = 0; axis < 2; ++axis) {
         const double length = axis == 0 ? lx : ly;
@@ -260,32 +273,23 @@ void NeighborList::build(int n, const double* pos, const double* radius, const u
     // mobile grain against a frozen one, as in the half list. Sorted, so
     // that the list does not depend on the thread count.
     std::vector<std::pair<int32_t, int32_t>> wide_pairs;
-    std::vector<int> jxs, jys;
     for (int si = 0; si < n; ++si) {
         if (!(sorted_kind_[si] & kSlotWide)) continue;
         const int w = bucket_items_[si];
         const double rw = pr[si];
         const int k = (int)std::ceil(2.0 * rw / cut);
-        int ix, iy;
-        int64_t iz;
-        g.coords(sorted_cell_[si], ix, iy, iz);
-        rows_around(ix, k, g.nx, jxs);
-        rows_around(iy, k, g.ny, jys);
-        for (int64_t jz = std::max<int64_t>(-1, iz - k); jz <= iz + k; ++jz)
-            for (const int jy : jys)
-                for (const int jx : jxs) {
-                    const int64_t target = g.cell_id(jx, jy, jz);
-                    const uint32_t b = g.bucket(target);
-                    for (int32_t s = bucket_start_[b]; s < bucket_start_[b + 1]; ++s) {
-                        const int j = bucket_items_[s];
-                        if (sorted_cell_[s] != target || j == w) continue;
-                        if ((sorted_kind_[s] & kSlotWide) && !(pr[s] < rw || (pr[s] == rw && j > w)))
-                            continue;  // the other grain finds this pair
-                        if (!within_reach(si, s)) continue;
-                        if ((sorted_kind_[s] & kSlotFrozen) || w < j) wide_pairs.emplace_back(w, j);
-                        else wide_pairs.emplace_back(j, w);
-                    }
-                }
+        g.for_cells_around(sorted_cell_[si], k, [&](int64_t target) {
+            const uint32_t b = g.bucket(target);
+            for (int32_t s = bucket_start_[b]; s < bucket_start_[b + 1]; ++s) {
+                const int j = bucket_items_[s];
+                if (sorted_cell_[s] != target || j == w) continue;
+                if ((sorted_kind_[s] & kSlotWide) && !(pr[s] < rw || (pr[s] == rw && j > w)))
+                    continue;  // the other grain finds this pair
+                if (!within_reach(si, s)) continue;
+                if ((sorted_kind_[s] & kSlotFrozen) || w < j) wide_pairs.emplace_back(w, j);
+                else wide_pairs.emplace_back(j, w);
+            }
+        });
     }
     std::sort(wide_pairs.begin(), wide_pairs.end());
     std::vector<int32_t> wide_start(n + 1, 0);  // wide_pairs of owner i: [wide_start[i], wide_start[i + 1])
@@ -440,19 +444,10 @@ void NeighborList::add_pairs_around(int g, const double* radius, const uint8_t* 
     // The grid's grains reach at most cell_reach_, and cells are at least
     // cz = 2 cell_reach_ wide: those within reach lie k cells around.
     const int k = (int)std::ceil((reach_g + cell_reach_) / grid_.cz);
-    int ix, iy;
-    int64_t iz;
-    grid_.coords(grid_.cell_at(rx[g], ry[g], rz[g]), ix, iy, iz);
-    std::vector<int> jxs, jys;
-    rows_around(ix, k, grid_.nx, jxs);
-    rows_around(iy, k, grid_.ny, jys);
-    for (int64_t jz = std::max<int64_t>(-1, iz - k); jz <= iz + k; ++jz)
-        for (const int jy : jys)
-            for (const int jx : jxs) {
-                const int64_t cell = grid_.cell_id(jx, jy, jz);
-                for (int j = bucket_head_[grid_.bucket(cell)]; j >= 0; j = next_in_bucket_[j])
-                    if (cell_of_[j] == cell) consider(j);
-            }
+    grid_.for_cells_around(grid_.cell_at(rx[g], ry[g], rz[g]), k, [&](int64_t cell) {
+        for (int j = bucket_head_[grid_.bucket(cell)]; j >= 0; j = next_in_bucket_[j])
+            if (cell_of_[j] == cell) consider(j);
+    });
     for (const int j : wide_) consider(j);
 }
 

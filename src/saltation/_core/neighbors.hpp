@@ -177,6 +177,10 @@ private:
         // a row of three cells is one range of the bucket order; cells whose ids
         // differ by a multiple of the bucket count (far apart in z) share one.
         uint32_t bucket(int64_t id) const { return (uint32_t)((uint64_t)id & mask); }
+        // visit(c) for each cell c up to k cells from cell id along each axis
+        // (periodic in x and y, from iz = -1 up), each once.
+        template <class Visit>
+        void for_cells_around(int64_t id, int k, Visit&& visit) const;
     };
     // The pairs within reach of grain g's reference, (owner, partner) as in
     // the half list, appended to near, but for those with a grain of
