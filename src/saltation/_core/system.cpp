@@ -163,8 +163,9 @@ bool System::update_list_locally() {
     // grain at a time leaves its skin; a build gives every grain room anew,
     // an update only those it takes, so the others leave theirs one by one
     // soon after unless those close to it go with it (docs/benchmarks/README.md,
-    // item 33: 1 721 updates of 1 to 5 grains in 6 000 steps taking only
-    // those that left, 94 of 24 on average past 0.8).
+    // item 33: in 6 000 steps of a saltating state, 1 721 updates of 1 to 5
+    // grains taking only those that left, 94 of 24 grains on average taking
+    // those past 0.8).
     const int most = std::max(kLocalUpdateGrains, n / kLocalUpdateShare);
     std::vector<int32_t> moved;
     std::vector<double> h;
