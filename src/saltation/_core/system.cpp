@@ -166,7 +166,6 @@ bool System::update_list_locally() {
     // item 33: in 6 000 steps of a saltating state, 1 721 updates of 1 to 5
     // grains taking only those that left, 94 of 24 grains on average taking
     // those past 0.8).
-    const int most = std::max(kLocalUpdateGrains, n / kLocalUpdateShare);
     std::vector<int32_t> moved;
     std::vector<double> h;
     double room = INFINITY;  // NeighborList::skin_room after the update
@@ -180,7 +179,7 @@ bool System::update_list_locally() {
             room = std::min(room, hi - std::sqrt(dx * dx + dy * dy + dz * dz));
             continue;
         }
-        if ((int)moved.size() == most) return false;
+        if ((int)moved.size() == kLocalUpdateGrains) return false;
         moved.push_back(i);
         h.push_back(half_skin_of(i));
         room = std::min(room, h.back());

@@ -163,10 +163,14 @@ private:
     void rebuild_if_moved(double excess);
     // The list updated around the grains past kLocalUpdateReach of their
     // half skin (NeighborList::update_around), if they are at most
-    // max(kLocalUpdateGrains, n / kLocalUpdateShare); returns whether it was.
+    // kLocalUpdateGrains; returns whether it was. An update copies the
+    // whole list and searches around each grain: on the 26 444-grain
+    // kamath2022 bed it took 0.64 ms for 4 grains and 8.5 ms on average
+    // when up to 806 (n / 32) were allowed, against 6.6 ms for a build
+    // (docs/benchmarks/README.md, item 33).
     bool update_list_locally();
     static constexpr double kLocalUpdateReach = 0.8;
-    static constexpr int kLocalUpdateGrains = 16, kLocalUpdateShare = 32;
+    static constexpr int kLocalUpdateGrains = 32;
     double half_skin_of(int i) const;  // m, for a list build now
     void sample_scalars();
     void sample_profiles();
