@@ -329,8 +329,9 @@ def test_each_grain_gets_the_skin_of_its_own_speed(skin_dm):
     keeps the slow grains' skin at the smallest, the fast grains get room,
     every contact is found as the fast grains hit the bed (brute-force
     count, every 5 steps), and after every renewal (a build or a local
-    update) the list holds each pair within reach exactly once. The fast grains are wide (neighbors.hpp): at
-    a skin of 2 d their search spans every column of the 8 d box."""
+    update) the list holds each pair within reach exactly once. The fast
+    grains are wide (neighbors.hpp): at a skin of 2 d their search spans
+    every column of the 8 d box."""
     rng = np.random.default_rng(11)
     L = 8 * D_M
     p = params(L, L, 8 * D_M, dt=DT)
@@ -373,9 +374,9 @@ def test_list_rebuilt_exactly_when_a_grain_left_its_skin(drift):
     ones that left it among them), and the list holds every pair within
     reach of the references, as after a build
     (listed_pairs_are_those_within_reach). (The core skips
-    measuring displacements while the sum of dt max|v| since the build is
-    below 0.9 of the smallest half skin; this checks that the shortcut never
-    delays a renewal, and never adds one.) Drifting, every grain also moves
+    measuring displacements while the sum of dt max|v| since the renewal is
+    below 0.9 of the least room a grain then had in its skin; this checks
+    that the shortcut never delays a renewal, and never adds one.) Drifting, every grain also moves
     (m/s) along x and y, so that many cross the periodic boundaries: their
     reference positions follow them (neighbors.hpp), and a crossing alone
     must not renew the list."""
@@ -400,7 +401,8 @@ def test_list_rebuilt_exactly_when_a_grain_left_its_skin(drift):
     for _ in range(600):
         s.advance(1)
         new = s.get_state()
-        left = np.sqrt((displacement(new["pos"], st["nl_ref_pos"]) ** 2).sum(axis=0)) > st["nl_half_skin"]
+        moved_by = np.sqrt((displacement(new["pos"], st["nl_ref_pos"]) ** 2).sum(axis=0))
+        left = moved_by > st["nl_half_skin"]
         now = (s.neighbor_builds, s.neighbor_local_updates)
         if now[0] > counts[0]:
             built += 1
@@ -411,8 +413,7 @@ def test_list_rebuilt_exactly_when_a_grain_left_its_skin(drift):
             assert left.any()
             # moved: the references now at their grains; the others as they
             # were, up to the box lengths of a wrap
-            d = np.sqrt((displacement(new["pos"], st["nl_ref_pos"]) ** 2).sum(axis=0))
-            moved = d > 0.8 * st["nl_half_skin"]
+            moved = moved_by > 0.8 * st["nl_half_skin"]
             ref, at = new["nl_ref_pos"].reshape(3, -1), new["pos"].reshape(3, -1)
             assert np.array_equal(ref[:, moved], at[:, moved])
             assert np.abs(displacement(new["nl_ref_pos"], st["nl_ref_pos"])[:, ~moved]).max() < 1e-12 * L
@@ -422,10 +423,9 @@ def test_list_rebuilt_exactly_when_a_grain_left_its_skin(drift):
         counts, st = now, new
     if drift[0]:  # every grain as fast: too many at once for a local update (60 builds)
         assert built >= 20
+        assert (s.get_state()["image_x"] != 0).sum() >= 30  # 41 of the 150 cross in x
     else:  # a few fast grains leave their skins one or two at a time (53 local updates)
         assert updated >= 20
-    if drift[0]:  # 41 of the 150 cross in x within the 600 steps
-        assert (s.get_state()["image_x"] != 0).sum() >= 30
 
 
 def test_a_loaded_state_goes_on_through_local_updates_as_the_run():

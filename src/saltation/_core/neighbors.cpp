@@ -401,11 +401,7 @@ void NeighborList::link(int i, const double* radius) {
         wide_.push_back(i);
         return;
     }
-    // The cell of the reference brought into the box (it follows the
-    // grain's wraps, NeighborList::ref_pos).
-    const double rx = x[i] - grid_.lx * std::floor(x[i] / grid_.lx);
-    const double ry = x[n + i] - grid_.ly * std::floor(x[n + i] / grid_.ly);
-    cell_of_[i] = grid_.cell_at(rx, ry, x[2 * n + i]);
+    cell_of_[i] = grid_.cell_of_reference(x[i], x[n + i], x[2 * n + i]);
     int32_t& head = bucket_head_[grid_.bucket(cell_of_[i])];
     next_in_bucket_[i] = head;
     head = i;
@@ -444,7 +440,7 @@ void NeighborList::add_pairs_around(int g, const double* radius, const uint8_t* 
     // The grid's grains reach at most cell_reach_, and cells are at least
     // cz = 2 cell_reach_ wide: those within reach lie k cells around.
     const int k = (int)std::ceil((reach_g + cell_reach_) / grid_.cz);
-    grid_.for_cells_around(grid_.cell_at(rx[g], ry[g], rz[g]), k, [&](int64_t cell) {
+    grid_.for_cells_around(grid_.cell_of_reference(rx[g], ry[g], rz[g]), k, [&](int64_t cell) {
         for (int j = bucket_head_[grid_.bucket(cell)]; j >= 0; j = next_in_bucket_[j])
             if (cell_of_[j] == cell) consider(j);
     });

@@ -173,6 +173,11 @@ private:
             const int iy = std::min(ny - 1, std::max(0, (int)std::floor(y / cy)));
             return cell_id(ix, iy, std::max<int64_t>(-1, (int64_t)std::floor(z / cz)));
         }
+        // The same of a reference, which may lie a box length out (it
+        // follows its grain's wraps, NeighborList::ref_pos): brought in first.
+        int64_t cell_of_reference(double x, double y, double z) const {
+            return cell_at(x - lx * std::floor(x / lx), y - ly * std::floor(y / ly), z);
+        }
         // Cells of consecutive ids (along x) fall in consecutive buckets, so that
         // a row of three cells is one range of the bucket order; cells whose ids
         // differ by a multiple of the bucket count (far apart in z) share one.

@@ -147,8 +147,8 @@ private:
     double drift_range(int lo, int hi, bool exact);
     template <bool kExact>
     double drift_range_of(int lo, int hi);
-    // Excess (m^2) of grain i: its squared displacement since the last list
-    // build less its squared half skin; the largest over mobile grains.
+    // Excess (m^2) of grain i: its squared displacement from its reference
+    // less its squared half skin; the largest over mobile grains.
     double excess(int i) const;
     // The same of a displacement d = x - x_ref (m) and half skin h (m):
     // |d|^2 - h^2. No minimum image: the references follow the wraps
